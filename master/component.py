@@ -1,0 +1,124 @@
+"""The one interface every participant of a co-simulation implements.
+
+FMUs and Python slaves look the same to the master: named inputs and outputs with a type,
+``setup(t0)``, ``set_inputs(values)``, ``do_step(t, h)``, ``get_outputs()``, ``terminate()``.
+
+Semantics of one communication step from ``t`` to ``t + h``: inputs set before ``do_step(t, h)``
+hold over the step (zero-order hold); after it, ``get_outputs()`` returns the values at
+``t + h``. A component with ``feedthrough = True`` is algebraic at communication points: its
+outputs at ``t`` depend on its inputs at ``t``, so ``get_outputs()`` called after
+``set_inputs(values)`` already reflects them (a sampled controller, a sensor-fault block).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+#: Types a connection can carry. Strings and binaries are refused by the system builder.
+CARRIED_TYPES = ("real", "integer", "boolean")
+
+
+@dataclass(frozen=True)
+class Port:
+    """A named input or output of a component.
+
+    Attributes
+    ----------
+    name : str
+        Variable name as the component knows it (``"x3"``, ``"y_f[1]"``).
+    type : str
+        ``"real"``, ``"integer"``, ``"boolean"``, or anything else (``"string"``, ``"binary"``),
+        which a connection cannot carry.
+    unit : str
+        Unit string, ``""`` when unknown.
+    has_start : bool
+        Whether the variable has a start value, so that an input may stay unconnected.
+    """
+
+    name: str
+    type: str = "real"
+    unit: str = ""
+    has_start: bool = False
+
+
+Value = float | int | bool
+
+
+class Component(ABC):
+    """Abstract co-simulation participant.
+
+    Attributes
+    ----------
+    name : str
+        Instance name in the system (``"plant"``).
+    inputs, outputs : dict[str, Port]
+        Ports by name.
+    feedthrough : bool
+        Whether outputs at ``t`` depend on inputs at ``t`` (see module docstring).
+    can_save_state : bool
+        Whether :meth:`save_state` and :meth:`restore_state` are implemented.
+    """
+
+    feedthrough: bool = False
+    can_save_state: bool = False
+
+    def __init__(self, name: str):
+        self.name = name
+        self.inputs: dict[str, Port] = {}
+        self.outputs: dict[str, Port] = {}
+
+    @abstractmethod
+    def setup(self, t0: float) -> None:
+        """Instantiate and initialize at start time ``t0``; outputs at ``t0`` are then valid."""
+
+    @abstractmethod
+    def set_inputs(self, values: Mapping[str, Value]) -> None:
+        """Set input values (a subset of :attr:`inputs`) for the current time."""
+
+    @abstractmethod
+    def do_step(self, t: float, h: float) -> None:
+        """Advance from ``t`` to ``t + h``."""
+
+    @abstractmethod
+    def get_outputs(self) -> dict[str, Value]:
+        """Current values of every output."""
+
+    @abstractmethod
+    def terminate(self) -> None:
+        """End the simulation and free every resource; safe to call twice."""
+
+    def save_state(self) -> object:
+        """Return an opaque snapshot of the state (only when :attr:`can_save_state`)."""
+        raise NotImplementedError(f"component {self.name!r} cannot save its state")
+
+    def restore_state(self, state: object) -> None:
+        """Restore a snapshot made by :meth:`save_state`."""
+        raise NotImplementedError(f"component {self.name!r} cannot restore a state")
+
+
+class PythonSlave(Component):
+    """Base for components written in Python.
+
+    Subclasses declare ``input_names`` / ``output_names`` (or fill :attr:`inputs` and
+    :attr:`outputs` in ``__init__``) and implement :meth:`do_step` and :meth:`get_outputs`;
+    ``set_inputs`` stores the values in :attr:`u` by name.
+    """
+
+    def __init__(self, name: str, inputs: list[str] | tuple[str, ...] = (),
+                 outputs: list[str] | tuple[str, ...] = ()):
+        super().__init__(name)
+        self.inputs = {n: Port(n) for n in inputs}
+        self.outputs = {n: Port(n) for n in outputs}
+        self.u: dict[str, Value] = {n: 0.0 for n in inputs}
+
+    def setup(self, t0: float) -> None:
+        """Nothing to instantiate by default."""
+
+    def set_inputs(self, values: Mapping[str, Value]) -> None:
+        """Store input values in :attr:`u`."""
+        self.u.update(values)
+
+    def terminate(self) -> None:
+        """Nothing to free by default."""

@@ -1,0 +1,246 @@
+"""The co-simulation loop: fixed communication step, Jacobi or Gauss-Seidel.
+
+At every communication point ``t_k = t0 + k*h``:
+
+1. feedthrough components (in their topological order) receive their inputs and update their
+   outputs, so that every value at ``t_k`` is consistent;
+2. one trace row is recorded;
+3. the components step from ``t_k`` to ``t_{k+1}``:
+
+   - **Jacobi**: every component gets its inputs from the outputs at ``t_k``, then all step;
+   - **Gauss-Seidel**: components step one after the other in dependency order (or the order
+     given); each gets the newest outputs of those that stepped before it. Feedthrough
+     components keep the inputs resolved in 1.
+
+Every component is terminated and freed in ``finally``, whatever happens.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from master.component import Value
+from master.errors import ConfigurationError, MasterError, StepError
+from master.system import System
+from master.trace import TraceWriter, write_parquet
+
+ALGORITHMS = ("jacobi", "gauss-seidel")
+
+
+@dataclass
+class Settings:
+    """How to run a system."""
+
+    stop_time: float
+    """End of the run [s]."""
+    step: float
+    """Communication step ``h`` [s]; ``stop_time - start_time`` must be a multiple of it."""
+    start_time: float = 0.0
+    """Start of the run [s]."""
+    algorithm: str = "jacobi"
+    """``"jacobi"`` or ``"gauss-seidel"``."""
+    order: list[str] | None = None
+    """Gauss-Seidel order by component name; default: the system's dependency order."""
+    record: list[str] | None = None
+    """``component.variable`` names to record; default: every output of every component."""
+    progress: bool | None = None
+    """Show a progress bar: ``None`` = only on a terminal and for runs of 500 steps or more."""
+
+    def validate(self, system: System) -> list[str]:
+        """Every problem of these settings for ``system`` (empty when fine)."""
+        problems = []
+        span = self.stop_time - self.start_time
+        if not (math.isfinite(self.step) and self.step > 0):
+            problems.append(f"communication step {self.step!r} is invalid; expected > 0")
+        elif not span > 0:
+            problems.append(f"stop time {self.stop_time!r} is not after start time "
+                            f"{self.start_time!r}")
+        elif abs(span / self.step - round(span / self.step)) > 1e-9 * max(1, span / self.step):
+            problems.append(f"stop time - start time = {span:g} s is not a whole number of "
+                            f"communication steps of {self.step:g} s")
+        if self.algorithm not in ALGORITHMS:
+            problems.append(f"algorithm {self.algorithm!r} is unknown; expected one of "
+                            f"{list(ALGORITHMS)}")
+        if self.order is not None:
+            unknown = [n for n in self.order if n not in system.components]
+            if unknown or sorted(self.order) != sorted(system.components):
+                problems.append(f"order {self.order} must name every component once; "
+                                f"components are {list(system.components)}")
+        for name in self.record or []:
+            comp, _, var = name.partition(".")
+            c = system.components.get(comp)
+            if c is None or var not in c.outputs:
+                problems.append(f"record variable {name!r} is not an output of a component")
+        return problems
+
+    @property
+    def n_steps(self) -> int:
+        """Number of communication steps."""
+        return round((self.stop_time - self.start_time) / self.step)
+
+
+@dataclass
+class Result:
+    """What a run produced, complete or up to a failure."""
+
+    trace: pd.DataFrame
+    algorithm: str
+    order: list[str]
+    wall_time: dict[str, float] = field(default_factory=dict)
+    """Seconds spent in each component (setup, set, step, get, terminate)."""
+    error: str | None = None
+    """Why the run stopped early, ``None`` when it completed."""
+
+    @property
+    def completed(self) -> bool:
+        """Whether the run reached its stop time."""
+        return self.error is None
+
+
+class _Timed:
+    """Accumulate the wall time of every call into one component."""
+
+    def __init__(self, names):
+        self.total = dict.fromkeys(names, 0.0)
+
+    def __call__(self, name, fn, *args):
+        t0 = _time.perf_counter()
+        try:
+            return fn(*args)
+        finally:
+            self.total[name] += _time.perf_counter() - t0
+
+
+def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = None,
+        parquet: bool = False) -> Result:
+    """Co-simulate ``system`` with ``settings``; optionally write the trace incrementally.
+
+    Parameters
+    ----------
+    system : System
+        A validated system.
+    settings : Settings
+        Times, step, algorithm, recording.
+    out_csv : path-like, optional
+        Trace CSV written row by row (and ``.meta.json`` beside it).
+    parquet : bool
+        Also write ``<out_csv>.parquet`` at the end when pyarrow is installed.
+
+    Returns
+    -------
+    Result
+        On success.
+
+    Raises
+    ------
+    ConfigurationError
+        If the settings do not fit the system (nothing is run).
+    StepError, FMUError
+        When a component fails; the exception's ``result`` attribute holds the trace up to the
+        last complete communication point, which is also on disk.
+    """
+    problems = settings.validate(system)
+    if problems:
+        raise ConfigurationError(problems)
+    comps = system.components
+    order = list(settings.order or system.dependency_order)
+    record = settings.record or [f"{n}.{o}" for n, c in comps.items() for o in c.outputs]
+    record_idx = [(r.partition(".")[0], r.partition(".")[2]) for r in record]
+    feeds = {n: [(c.source.component, c.source.variable, c.target.variable)
+                 for c in system.inputs_of(n)] for n in comps}
+    real_outputs = {n: [p for p, port in c.outputs.items() if port.type == "real"]
+                    for n, c in comps.items()}
+    writer = TraceWriter(record, out_csv)
+    timed = _Timed(comps)
+    values: dict[str, dict[str, Value]] = {}
+    t = settings.start_time
+    failure: Exception | None = None
+    h, t0 = settings.step, settings.start_time
+
+    def gather(name: str) -> dict[str, Value]:
+        return {dst: values[src][var] for src, var, dst in feeds[name]}
+
+    def refresh(name: str, at: float) -> None:
+        out = timed(name, comps[name].get_outputs)
+        for var in real_outputs[name]:
+            v = out[var]
+            if not math.isfinite(v):
+                raise StepError(f"component {name!r} output {var!r} is {v} at t={at:g}",
+                                name, at)
+        values[name] = out
+
+    progress = _progress(settings)
+    try:
+        for name, comp in comps.items():
+            timed(name, comp.setup, t0)
+            refresh(name, t0)
+        for k in range(settings.n_steps + 1):
+            t = t0 + k * h
+            for name in system.feedthrough_order:
+                timed(name, comps[name].set_inputs, gather(name))
+                refresh(name, t)
+            writer.append(t, [values[c][v] for c, v in record_idx])
+            if k == settings.n_steps:
+                break
+            if settings.algorithm == "jacobi":
+                for name, comp in comps.items():
+                    if not comp.feedthrough:
+                        timed(name, comp.set_inputs, gather(name))
+                for name, comp in comps.items():
+                    timed(name, comp.do_step, t, h)
+                for name in comps:
+                    refresh(name, t + h)
+            else:
+                for name in order:
+                    comp = comps[name]
+                    if not comp.feedthrough:
+                        timed(name, comp.set_inputs, gather(name))
+                    timed(name, comp.do_step, t, h)
+                    refresh(name, t + h)
+            if progress is not None:
+                progress.update(1)
+    except MasterError as e:
+        failure = e
+    except Exception as e:  # a Python slave's own bug: keep the trace, name the time
+        failure = StepError(f"run stopped at t={t:g}: {type(e).__name__}: {e}", "?", t)
+        failure.__cause__ = e
+    finally:
+        if progress is not None:
+            progress.close()
+        for name, comp in comps.items():
+            try:
+                timed(name, comp.terminate)
+            except Exception as e:  # noqa: BLE001 - free the others whatever this one does
+                failure = failure or StepError(f"terminating {name!r} failed: {e}", name, t)
+        error = None if failure is None else str(failure)
+        meta = {"algorithm": settings.algorithm, "order": order, "step": h,
+                "start_time": t0, "stop_time": settings.stop_time,
+                "completed": failure is None, "error": error, "rows": len(writer.rows),
+                "wall_time_s": timed.total}
+        writer.close(meta)
+    result = Result(writer.frame(), settings.algorithm, order, timed.total, error)
+    result.trace.attrs.update(algorithm=settings.algorithm, order=order)
+    if parquet and out_csv is not None:
+        write_parquet(result.trace, Path(out_csv).with_suffix(".parquet"))
+    if failure is not None:
+        failure.result = result
+        raise failure
+    return result
+
+
+def _progress(settings: Settings):
+    show = settings.progress
+    if show is None:
+        show = sys.stderr.isatty() and settings.n_steps >= 500
+    if not show:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=settings.n_steps, unit="step", desc="co-simulation", leave=False)

@@ -1,0 +1,43 @@
+"""Every exception the master raises; each subclasses a built-in so callers can catch broadly."""
+
+
+class MasterError(Exception):
+    """Base of the master's errors that are the user's to fix (exit non-zero, no traceback)."""
+
+
+class ConfigurationError(MasterError, ValueError):
+    """A system, connection or component configuration is wrong; lists every problem found."""
+
+    def __init__(self, problems: list[str] | str):
+        self.problems = [problems] if isinstance(problems, str) else list(problems)
+        if len(self.problems) == 1:
+            message = self.problems[0]
+        else:
+            message = f"{len(self.problems)} problems:\n" + "\n".join(
+                f"  - {p}" for p in self.problems)
+        super().__init__(message)
+
+
+class FMUError(MasterError, RuntimeError):
+    """An FMU could not be loaded or one of its FMI calls failed.
+
+    The message names the FMU, the FMI function, its status, and the time where known,
+    e.g. ``"plant (QuarterCar.fmu): fmi2DoStep failed with status 3 (error) at t=0.5"``.
+    """
+
+
+class StepError(MasterError, RuntimeError):
+    """A component failed or produced a non-finite value during a run.
+
+    Attributes
+    ----------
+    component : str
+        Name of the component.
+    time : float
+        Communication point at which it failed.
+    """
+
+    def __init__(self, message: str, component: str, time: float):
+        super().__init__(message)
+        self.component = component
+        self.time = time

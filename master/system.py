@@ -1,0 +1,220 @@
+"""A system: components and the connections between them, validated as a whole.
+
+Every problem of a configuration is collected into one :class:`ConfigurationError`: unknown
+components and variables, wrong causality, types a connection cannot carry, an input fed twice,
+an input left unconnected (unless it has a start value), and algebraic loops between
+feedthrough components. The evaluation orders are computed here, before the first step.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable, Sequence
+
+from master.component import CARRIED_TYPES, Component
+from master.connection import Connection, Endpoint, connect
+from master.errors import ConfigurationError
+
+
+def _expand(component: Component, variable: str, ports: dict) -> list[str] | None:
+    """Port names an endpoint stands for: itself, or every element ``variable[i]``."""
+    if variable in ports:
+        return [variable]
+    elements, i = [], 1
+    while f"{variable}[{i}]" in ports:
+        elements.append(f"{variable}[{i}]")
+        i += 1
+    return elements or None
+
+
+def _hint(name: str, choices: Iterable[str]) -> str:
+    close = difflib.get_close_matches(name, list(choices), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+class System:
+    """Components plus connections, resolved to scalar :class:`Connection` objects.
+
+    Parameters
+    ----------
+    components : sequence of Component
+        Participants, with unique names; their order is the declaration order.
+    connections : iterable of (source, target)
+        Each side ``"component.variable"`` or a list of them (see :func:`master.connection.connect`).
+        A variable that names an array stands for all of its elements ``name[1..n]``.
+
+    Raises
+    ------
+    ConfigurationError
+        Listing every problem found.
+    """
+
+    def __init__(self, components: Sequence[Component],
+                 connections: Iterable[tuple[str | list[str], str | list[str]]] = ()):
+        self.components: dict[str, Component] = {}
+        problems: list[str] = []
+        for c in components:
+            if c.name in self.components:
+                problems.append(f"component name {c.name!r} is used twice")
+            elif "." in c.name or not c.name:
+                problems.append(f"component name {c.name!r} is invalid; expected a non-empty "
+                                "name without '.'")
+            self.components[c.name] = c
+        self.connections: list[Connection] = []
+        for source, target in connections:
+            try:
+                pairs = connect(source, target)
+            except ValueError as e:
+                problems.append(str(e))
+                continue
+            for s, t in pairs:
+                problems += self._resolve(s, t)
+        problems += self._check_inputs()
+        self.feedthrough_order: list[str] = []
+        if not problems:
+            problems += self._order_feedthrough()
+        if problems:
+            raise ConfigurationError(problems)
+        self.dependency_order = self._dependency_order()
+
+    def _resolve(self, source: str, target: str) -> list[str]:
+        try:
+            src, dst = Endpoint.parse(source), Endpoint.parse(target)
+        except ValueError as e:
+            return [str(e)]
+        problems, sides = [], []
+        for end, kind in ((src, "outputs"), (dst, "inputs")):
+            comp = self.components.get(end.component)
+            if comp is None:
+                problems.append(f"connection {source} -> {target}: unknown component "
+                                f"{end.component!r}{_hint(end.component, self.components)}; "
+                                f"expected one of {sorted(self.components)}")
+                continue
+            ports = getattr(comp, kind)
+            names = _expand(comp, end.variable, ports)
+            if names is None:
+                other = comp.inputs if kind == "outputs" else comp.outputs
+                if _expand(comp, end.variable, other) is not None:
+                    why = (f"is an {'input' if kind == 'outputs' else 'output'}, "
+                           f"expected an {kind[:-1]}")
+                elif _expand(comp, end.variable, {**getattr(comp, "parameters", {}),
+                                                  **getattr(comp, "locals", {})}) is not None:
+                    why = f"is not an {kind[:-1]} (a connection joins an output to an input)"
+                else:
+                    why = (f"does not exist{_hint(end.variable, ports)}; its {kind} are "
+                           f"{sorted(ports)}")
+                problems.append(f"connection {source} -> {target}: variable "
+                                f"{end.variable!r} of component {end.component!r} {why}")
+                continue
+            sides.append((end.component, names, ports))
+        if problems:
+            return problems
+        (sc, snames, sports), (dc, dnames, dports) = sides
+        if len(snames) == 1 and len(dnames) > 1:
+            snames = snames * len(dnames)
+        if len(snames) != len(dnames):
+            return [f"connection {source} -> {target} joins {len(snames)} elements to "
+                    f"{len(dnames)}; expected the same size"]
+        for s, d in zip(snames, dnames):
+            st, dt = sports[s].type, dports[d].type
+            conn = Connection(Endpoint(sc, s), Endpoint(dc, d))
+            if st not in CARRIED_TYPES or dt not in CARRIED_TYPES:
+                bad = s if st not in CARRIED_TYPES else d
+                problems.append(f"connection {conn}: variable {bad!r} is of type "
+                                f"{st if bad == s else dt}, which a connection cannot carry "
+                                f"(expected one of {', '.join(CARRIED_TYPES)})")
+            elif st != dt and not (st == "integer" and dt == "real"):
+                problems.append(f"connection {conn} joins a {st} output to a {dt} input")
+            else:
+                self.connections.append(conn)
+        return problems
+
+    def _check_inputs(self) -> list[str]:
+        problems, fed = [], {}
+        for conn in self.connections:
+            if conn.target in fed:
+                problems.append(f"input {conn.target} is fed twice: from {fed[conn.target]} and "
+                                f"from {conn.source}")
+            else:
+                fed[conn.target] = conn.source
+        for comp in self.components.values():
+            for name, port in comp.inputs.items():
+                if Endpoint(comp.name, name) not in fed and not port.has_start:
+                    problems.append(f"input {comp.name}.{name} is not connected and has no "
+                                    "start value")
+        return problems
+
+    def _edges(self, only_feedthrough: bool) -> dict[str, set[str]]:
+        edges: dict[str, set[str]] = {n: set() for n in self.components}
+        for conn in self.connections:
+            s, t = conn.source.component, conn.target.component
+            if only_feedthrough and not (self.components[s].feedthrough
+                                         and self.components[t].feedthrough):
+                continue
+            if s != t:
+                edges[s].add(t)
+        return edges
+
+    def _order_feedthrough(self) -> list[str]:
+        """Topological order of feedthrough components (Kahn); a cycle is an algebraic loop."""
+        edges = self._edges(only_feedthrough=True)
+        ft = [n for n, c in self.components.items() if c.feedthrough]
+        indegree = {n: 0 for n in ft}
+        for n in ft:
+            for m in edges[n]:
+                indegree[m] += 1
+        ready = [n for n in ft if indegree[n] == 0]
+        order = []
+        while ready:
+            n = ready.pop(0)
+            order.append(n)
+            for m in sorted(edges[n], key=ft.index):
+                indegree[m] -= 1
+                if indegree[m] == 0:
+                    ready.append(m)
+        if len(order) < len(ft):
+            loop = [n for n in ft if n not in order]
+            return [f"algebraic loop between feedthrough components {loop}; break it with a "
+                    "component that is not feedthrough"]
+        self.feedthrough_order = order
+        return []
+
+    def _dependency_order(self) -> list[str]:
+        """Gauss-Seidel order: strongly connected components in topological order (Tarjan),
+        declaration order inside each loop and between independent ones."""
+        edges = self._edges(only_feedthrough=False)
+        names = list(self.components)
+        index: dict[str, int] = {}
+        low: dict[str, int] = {}
+        stack: list[str] = []
+        on_stack: set[str] = set()
+        sccs: list[list[str]] = []
+
+        def visit(v: str) -> None:
+            index[v] = low[v] = len(index)
+            stack.append(v)
+            on_stack.add(v)
+            for w in sorted(edges[v], key=names.index):
+                if w not in index:
+                    visit(w)
+                    low[v] = min(low[v], low[w])
+                elif w in on_stack:
+                    low[v] = min(low[v], index[w])
+            if low[v] == index[v]:
+                scc = []
+                while True:
+                    w = stack.pop()
+                    on_stack.discard(w)
+                    scc.append(w)
+                    if w == v:
+                        break
+                sccs.append(sorted(scc, key=names.index))
+
+        for v in names:
+            if v not in index:
+                visit(v)
+        return [n for scc in reversed(sccs) for n in scc]
+
+    def inputs_of(self, component: str) -> list[Connection]:
+        """Connections feeding ``component``."""
+        return [c for c in self.connections if c.target.component == component]
