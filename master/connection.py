@@ -36,18 +36,3 @@ class Connection:
     def __str__(self) -> str:
         return f"{self.source} -> {self.target}"
 
-
-def connect(source: str | list[str], target: str | list[str]) -> list[tuple[str, str]]:
-    """Pair the two sides of a declared connection before they are resolved against ports.
-
-    ``source`` and ``target`` are each one endpoint or a list of endpoints; lists must have the
-    same length, and a single endpoint against a list fans out (``"road.w" -> [a, b]``).
-    """
-    srcs = source if isinstance(source, list) else [source]
-    dsts = target if isinstance(target, list) else [target]
-    if len(srcs) == 1 and len(dsts) > 1:
-        srcs = srcs * len(dsts)
-    if len(srcs) != len(dsts):
-        raise ValueError(f"connection {source!r} -> {target!r} pairs {len(srcs)} sources with "
-                         f"{len(dsts)} targets; expected the same number")
-    return list(zip(srcs, dsts))

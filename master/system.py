@@ -12,7 +12,7 @@ import difflib
 from collections.abc import Iterable, Sequence
 
 from master.component import CARRIED_TYPES, Component
-from master.connection import Connection, Endpoint, connect
+from master.connection import Connection, Endpoint
 from master.errors import ConfigurationError
 
 
@@ -40,8 +40,9 @@ class System:
     components : sequence of Component
         Participants, with unique names; their order is the declaration order.
     connections : iterable of (source, target)
-        Each side ``"component.variable"`` or a list of them (see :func:`master.connection.connect`).
-        A variable that names an array stands for all of its elements ``name[1..n]``.
+        Each side ``"component.variable"`` or a list of them; a variable that names an array
+        stands for all of its elements ``name[1..n]``. Sides of equal length pair element by
+        element; a single source fans out to every target.
 
     Raises
     ------
@@ -62,13 +63,7 @@ class System:
             self.components[c.name] = c
         self.connections: list[Connection] = []
         for source, target in connections:
-            try:
-                pairs = connect(source, target)
-            except ValueError as e:
-                problems.append(str(e))
-                continue
-            for s, t in pairs:
-                problems += self._resolve(s, t)
+            problems += self._resolve(source, target)
         problems += self._check_inputs()
         self.feedthrough_order: list[str] = []
         if not problems:
@@ -77,16 +72,18 @@ class System:
             raise ConfigurationError(problems)
         self.dependency_order = self._dependency_order()
 
-    def _resolve(self, source: str, target: str) -> list[str]:
-        try:
-            src, dst = Endpoint.parse(source), Endpoint.parse(target)
-        except ValueError as e:
-            return [str(e)]
-        problems, sides = [], []
-        for end, kind in ((src, "outputs"), (dst, "inputs")):
+    def _side(self, spec: str | list[str], kind: str, label: str, problems: list[str]):
+        """Expand one side of a connection to [(component, port, Port)], arrays included."""
+        out = []
+        for text in spec if isinstance(spec, list) else [spec]:
+            try:
+                end = Endpoint.parse(text)
+            except ValueError as e:
+                problems.append(str(e))
+                continue
             comp = self.components.get(end.component)
             if comp is None:
-                problems.append(f"connection {source} -> {target}: unknown component "
+                problems.append(f"connection {label}: unknown component "
                                 f"{end.component!r}{_hint(end.component, self.components)}; "
                                 f"expected one of {sorted(self.components)}")
                 continue
@@ -103,26 +100,32 @@ class System:
                 else:
                     why = (f"does not exist{_hint(end.variable, ports)}; its {kind} are "
                            f"{sorted(ports)}")
-                problems.append(f"connection {source} -> {target}: variable "
-                                f"{end.variable!r} of component {end.component!r} {why}")
+                problems.append(f"connection {label}: variable {end.variable!r} of component "
+                                f"{end.component!r} {why}")
                 continue
-            sides.append((end.component, names, ports))
+            out += [(end.component, n, ports[n]) for n in names]
+        return out
+
+    def _resolve(self, source: str | list[str], target: str | list[str]) -> list[str]:
+        label = f"{source} -> {target}"
+        problems: list[str] = []
+        srcs = self._side(source, "outputs", label, problems)
+        dsts = self._side(target, "inputs", label, problems)
         if problems:
             return problems
-        (sc, snames, sports), (dc, dnames, dports) = sides
-        if len(snames) == 1 and len(dnames) > 1:
-            snames = snames * len(dnames)
-        if len(snames) != len(dnames):
-            return [f"connection {source} -> {target} joins {len(snames)} elements to "
-                    f"{len(dnames)}; expected the same size"]
-        for s, d in zip(snames, dnames):
-            st, dt = sports[s].type, dports[d].type
+        if len(srcs) == 1 and len(dsts) > 1:
+            srcs = srcs * len(dsts)
+        if len(srcs) != len(dsts):
+            return [f"connection {label} joins {len(srcs)} elements to {len(dsts)}; expected "
+                    "the same number"]
+        for (sc, s, sp), (dc, d, dp) in zip(srcs, dsts):
+            st, dt = sp.type, dp.type
             conn = Connection(Endpoint(sc, s), Endpoint(dc, d))
             if st not in CARRIED_TYPES or dt not in CARRIED_TYPES:
-                bad = s if st not in CARRIED_TYPES else d
-                problems.append(f"connection {conn}: variable {bad!r} is of type "
-                                f"{st if bad == s else dt}, which a connection cannot carry "
-                                f"(expected one of {', '.join(CARRIED_TYPES)})")
+                bad, bt = (s, st) if st not in CARRIED_TYPES else (d, dt)
+                problems.append(f"connection {conn}: variable {bad!r} is of type {bt}, which a "
+                                f"connection cannot carry (expected one of "
+                                f"{', '.join(CARRIED_TYPES)})")
             elif st != dt and not (st == "integer" and dt == "real"):
                 problems.append(f"connection {conn} joins a {st} output to a {dt} input")
             else:

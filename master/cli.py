@@ -1,0 +1,68 @@
+"""``cosim``: the generic master's command line (run a system file, compare traces).
+
+User errors print one message and exit 1 without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from master.errors import MasterError
+
+
+def _run(args: argparse.Namespace) -> int:
+    from master.cosim import run
+    from master.systemfile import load_system
+
+    system, settings = load_system(args.system)
+    out = Path(args.out)
+    result = run(system, settings, out_csv=out / "trace.csv", parquet=True)
+    print(f"{len(result.trace)} rows, {settings.algorithm}, order {result.order}; "
+          f"trace: {out / 'trace.csv'}")
+    for name, t in result.wall_time.items():
+        print(f"  {name:<20} {t * 1e3:10.1f} ms")
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from master.compare import compare_traces, format_report
+
+    report = compare_traces(args.reference, args.candidate, rtol=args.rtol, atol=args.atol,
+                            variables=args.vars)
+    print(format_report(report))
+    return 0 if report.passed else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``cosim``."""
+    parser = argparse.ArgumentParser(prog="cosim", description="Generic FMI co-simulation "
+                                     "master: run systems of FMUs and Python slaves, compare "
+                                     "traces.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("run", help="run a system TOML file",
+                       description="Run a system file; write DIR/trace.csv (and .parquet).")
+    p.add_argument("system", help="system TOML file")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.set_defaults(func=_run)
+    c = sub.add_parser("compare", help="compare two traces (cross-check band method)",
+                       description="Compare CANDIDATE against REFERENCE signal by signal; exit "
+                                   "0 when all pass, 1 when any fails.")
+    c.add_argument("reference")
+    c.add_argument("candidate")
+    c.add_argument("--rtol", type=float, default=0.1,
+                   help="band half-width relative to the signal range (default 0.1)")
+    c.add_argument("--atol", type=float, default=0.0, help="extra absolute band half-width")
+    c.add_argument("--vars", nargs="+", help="signals to compare (default: all common)")
+    c.set_defaults(func=_compare)
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (MasterError, OSError, ValueError) as e:
+        print(f"cosim: error: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,95 @@
+"""``orftpc-cosim``: run scenarios and build the shipped FMUs.
+
+User errors (a bad scenario, a missing FMU, a failing component) print one message and exit 1
+without a traceback; a run that fails keeps its trace up to the failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+from pathlib import Path
+
+from master.errors import MasterError
+from orftpc_cosim.errors import OrftpcError
+
+
+def _run(args: argparse.Namespace) -> int:
+    from orftpc_cosim.metrics import table2
+    from orftpc_cosim.plots import plot_all
+    from orftpc_cosim.runner import metric_columns, run_scenario
+    from orftpc_cosim.scenario import load_scenario
+
+    scn = load_scenario(args.scenario)
+    out = Path(args.out)
+    print(f"scenario {args.scenario}: {len(scn.variants)} variant(s), Ts = {scn.Ts} s, "
+          f"{scn.stop_time} s, {scn.algorithm}; writing to {out}/")
+    res = run_scenario(scn, out, Path(args.scenario).resolve().parent,
+                       progress=None if not args.quiet else False, variants=args.variant)
+    print(table2(res.metrics))
+    for name, m in res.metrics.items():
+        if "mpc_status_counts" in m:
+            print(f"{name}: MPC {m['mpc_status_counts']}, solve time median "
+                  f"{m['solve_time_median_ms']:.1f} ms, p95 {m['solve_time_p95_ms']:.1f} ms")
+    if not args.no_figures:
+        umax = max(v.settings.umax for v in scn.variants)
+        figs = plot_all(res.traces, out, umax, scn.zmax, metric_columns(scn))
+        print("figures: " + ", ".join(str(p) for p in figs))
+    print(f"trace: {out / 'trace.csv'}\nmetrics: {out / 'metrics.json'}")
+    return 0
+
+
+def _build(args: argparse.Namespace) -> int:
+    from fmu_models import FMU_SOURCES, build_fmu
+
+    for name in args.fmu or sorted(FMU_SOURCES):
+        print(build_fmu(name, args.out))
+    return 0
+
+
+def _show(args: argparse.Namespace) -> int:
+    data = json.loads(Path(args.metrics).read_text())
+    from orftpc_cosim.metrics import table2
+
+    print(table2(data["variants"]))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``orftpc-cosim``."""
+    parser = argparse.ArgumentParser(
+        prog="orftpc-cosim",
+        description="FMU-based co-simulation of observer-based robust fault-tolerant "
+                    "predictive control (ORFTPC) of a quarter-car suspension.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("run", help="run a scenario file: traces, metrics.json, figures",
+                       description="Run every variant of a scenario on the same road and "
+                                   "faults; write DIR/trace.csv, DIR/metrics.json, figures.")
+    p.add_argument("scenario", help="scenario TOML file (see examples/paper.toml)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--variant", action="append", help="run only this variant (repeatable)")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_run)
+    b = sub.add_parser("build-fmus", help="build the shipped plant FMUs",
+                       description="Build QuarterCar.fmu (and LinearQuarterCar.fmu) into DIR.")
+    b.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    b.add_argument("--fmu", action="append", help="only this FMU (repeatable)")
+    b.set_defaults(func=_build)
+    s = sub.add_parser("table", help="print the Table 2-style table of a metrics.json",
+                       description="Print the metrics table of a previous run.")
+    s.add_argument("metrics", help="metrics.json of a run")
+    s.set_defaults(func=_show)
+    args = parser.parse_args(argv)
+    warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+    try:
+        return args.func(args)
+    except (OrftpcError, MasterError, KeyError, FileNotFoundError) as e:
+        print(f"orftpc-cosim: error: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,181 @@
+r"""LMI synthesis of observer gains (method.md 5.1) with cvxpy and Clarabel.
+
+Discrete bounded-real lemma with a common slack ``G``, for the error system
+
+.. math::
+
+    e(k+1) = (A_r - L_r C) e(k) + (B_r - L_r D_v) v(k), \qquad z = C_z e,
+
+(``D_v`` carries sensor noise into the innovation; zero when absent). Find ``P_r > 0``, ``G``,
+``H_r``, ``mu = gamma^2`` minimizing ``mu`` subject to, for every vertex pair ``(r, j)``:
+
+.. math::
+
+    \begin{bmatrix}
+    P_j - G - G^T & G A_r - H_r C & G B_r - H_r D_v & 0 \\
+    * & -\lambda^2 P_r & 0 & C_z^T \\
+    * & * & -\mu I & 0 \\
+    * & * & * & -I
+    \end{bmatrix} \prec 0,
+
+and ``L_r = G^{-1} H_r``; the common ``G`` makes ``L(rho) = G^{-1} sum_r rho_r H_r`` exactly
+the gain certified. ``lambda < 1`` bounds the decay rate (``lambda = 1``: none).
+
+Strict inequalities are imposed with a margin: ``P_r >= eps I`` and each block ``<= -eps I``.
+After solving, the certificate is re-checked with the numerical values (largest eigenvalue of
+every block matrix, and of ``-P_r``) and the margin reported.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+
+from orftpc_cosim.errors import DimensionError, InfeasibleLMIError
+from orftpc_cosim.lpv import as_matrix
+
+
+@dataclass
+class ObserverDesign:
+    """Result of :func:`observer_gains`.
+
+    Attributes
+    ----------
+    L : list of ndarray
+        Vertex gains ``L_r = G^-1 H_r``.
+    gamma : float
+        Certified H-infinity bound from ``v`` to ``z``.
+    margin : float
+        ``-max`` eigenvalue over every certificate block (> 0 means certified).
+    P, G, H : ndarray
+        The certificate.
+    status : str
+        Solver status.
+    """
+
+    L: list[np.ndarray]
+    gamma: float
+    margin: float
+    P: list[np.ndarray]
+    G: np.ndarray
+    H: list[np.ndarray]
+    status: str
+
+
+def _blocks(A, B, C, Dv, Cz, lam, P, G, H, mu, r, j, lib):
+    """The (r, j) certificate block, for cvxpy expressions (lib=cp) or arrays (lib=np)."""
+    n, nv, nz = A[r].shape[0], B[r].shape[1], Cz.shape[0]
+    Z = np.zeros
+    mu_eye = mu * np.eye(nv)
+    rows = [
+        [P[j] - G - G.T, G @ A[r] - H[r] @ C, G @ B[r] - H[r] @ Dv, Z((n, nz))],
+        [(G @ A[r] - H[r] @ C).T, -lam ** 2 * P[r], Z((n, nv)), Cz.T],
+        [(G @ B[r] - H[r] @ Dv).T, Z((nv, n)), -mu_eye, Z((nv, nz))],
+        [Z((nz, n)), Cz, Z((nz, nv)), -np.eye(nz)],
+    ]
+    return lib.bmat(rows) if lib is cp else np.block(rows)
+
+
+def observer_gains(A: Sequence, C, B: Sequence, Cz, Dv=None, decay: float = 1.0,
+                   eps: float = 1e-5, name: str = "observer", hint: str = "") -> ObserverDesign:
+    """Polytopic observer gains by the bounded-real LMI of the module docstring.
+
+    Parameters
+    ----------
+    A : sequence of ndarray, shape (n, n)
+        Error-system vertex matrices ``A_r`` (before the gain).
+    C : ndarray, shape (ny, n)
+        Output matrix the gain multiplies.
+    B : sequence of ndarray, shape (n, nv)
+        Disturbance input per vertex.
+    Cz : ndarray, shape (nz, n)
+        Performance output.
+    Dv : ndarray, shape (ny, nv), optional
+        Disturbance into the measurement (sensor noise); default zero.
+    decay : float
+        ``lambda`` in ``(0, 1]``: every vertex error contracts at least this fast.
+    eps : float
+        Margin for the strict inequalities.
+    name : str
+        Name of the LMI for error messages.
+    hint : str
+        Likely cause to state when infeasible.
+
+    Returns
+    -------
+    ObserverDesign
+
+    Raises
+    ------
+    DimensionError
+        If the matrices do not fit together or the vertex list is empty.
+    InfeasibleLMIError
+        If the solver finds no certificate; names the LMI, the status and the likely cause.
+    """
+    if len(A) == 0:
+        raise DimensionError(f"{name}: the vertex list A is empty")
+    n = np.asarray(A[0]).shape[0]
+    A = [as_matrix(f"A[{i}]", a, n, n) for i, a in enumerate(A)]
+    C = as_matrix("C", C, None, n)
+    ny = C.shape[0]
+    if len(B) != len(A):
+        raise DimensionError(f"{name}: {len(A)} A vertices but {len(B)} B vertices")
+    nv = np.atleast_2d(B[0]).shape[1]
+    B = [as_matrix(f"B[{i}]", b, n, nv) for i, b in enumerate(B)]
+    Cz = as_matrix("Cz", Cz, None, n)
+    Dv = np.zeros((ny, nv)) if Dv is None else as_matrix("Dv", Dv, ny, nv)
+    if not 0 < decay <= 1:
+        raise DimensionError(f"{name}: decay rate {decay} must be in (0, 1]")
+    nr = len(A)
+    P = [cp.Variable((n, n), symmetric=True) for _ in range(nr)]
+    G = cp.Variable((n, n))
+    H = [cp.Variable((n, ny)) for _ in range(nr)]
+    mu = cp.Variable(nonneg=True)
+    cons = [p >> eps * np.eye(n) for p in P]
+    for r in range(nr):
+        for j in range(nr):
+            M = _blocks(A, B, C, Dv, Cz, decay, P, G, H, mu, r, j, cp)
+            cons.append(0.5 * (M + M.T) << -eps * np.eye(M.shape[0]))
+    prob = cp.Problem(cp.Minimize(mu), cons)
+    try:
+        prob.solve(solver=cp.CLARABEL)
+    except cp.SolverError as e:
+        raise InfeasibleLMIError(f"{name} LMI: the solver failed ({e}). {hint}".strip()) from None
+    if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or G.value is None:
+        raise InfeasibleLMIError(
+            f"{name} LMI (bounded-real, {nr} vertices, decay {decay}) has no solution: solver "
+            f"status {prob.status!r}. {hint}".strip())
+    Pv, Gv, Hv, muv = [p.value for p in P], G.value, [h.value for h in H], float(mu.value)
+    worst = max(float(np.max(np.linalg.eigvalsh(-p))) for p in Pv)
+    for r in range(nr):
+        for j in range(nr):
+            M = _blocks(A, B, C, Dv, Cz, decay, Pv, Gv, Hv, muv, r, j, np)
+            worst = max(worst, float(np.max(np.linalg.eigvalsh(0.5 * (M + M.T)))))
+    if worst >= 0:
+        raise InfeasibleLMIError(
+            f"{name} LMI: the solver returned {prob.status!r} but the certificate does not hold "
+            f"(largest eigenvalue {worst:.3g} >= 0). {hint}".strip())
+    Gi = np.linalg.inv(Gv)
+    return ObserverDesign(L=[Gi @ h for h in Hv], gamma=float(np.sqrt(muv)), margin=-worst,
+                          P=Pv, G=Gv, H=Hv, status=prob.status)
+
+
+def common_lyapunov_exists(A: Sequence, eps: float = 1e-7) -> bool:
+    r"""Whether a common ``P > 0`` with ``A_r^T P A_r - P < 0`` exists (quadratic stability).
+
+    The descriptor observer's state error evolves with the open-loop ``A`` (method.md 4.2), so
+    its LMI can only be feasible when this holds.
+    """
+    n = np.asarray(A[0]).shape[0]
+    P = cp.Variable((n, n), symmetric=True)
+    cons = [P >> np.eye(n)]
+    for a in A:
+        a = np.asarray(a, float)
+        M = a.T @ P @ a - P
+        cons.append(0.5 * (M + M.T) << -eps * np.eye(n))
+    prob = cp.Problem(cp.Minimize(0), cons)
+    prob.solve(solver=cp.CLARABEL)
+    return prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)

@@ -1,0 +1,136 @@
+"""Run a scenario: one co-simulated system per variant, traces, metrics and figures.
+
+The system of one variant (method.md, architecture "one communication step")::
+
+    road --w--> plant --y--> fault --y_f--> controller --u--> plant
+    (road --w--> controller only with preview; plant --x--> controller for true-state)
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from fmu_models import cached_fmu
+from master import Settings, System, load_fmu, run
+from orftpc_cosim.controllers import ORFTPCController, Passive, StateFeedbackLQR
+from orftpc_cosim.faults import FaultBlock
+from orftpc_cosim.lpv import QUARTER_CAR_SX, quarter_car_lpv
+from orftpc_cosim.metrics import compute_metrics
+from orftpc_cosim.quarter_car import STATE_NAMES
+from orftpc_cosim.roads import RoadBlock
+from orftpc_cosim.scenario import BUILTIN_PLANTS, Scenario, Variant
+
+
+def sensor_matrix(sensors: list[str]) -> np.ndarray:
+    """``C`` selecting the named states (one row per sensor)."""
+    C = np.zeros((len(sensors), len(STATE_NAMES)))
+    for i, s in enumerate(sensors):
+        C[i, STATE_NAMES.index(s)] = 1.0
+    return C
+
+
+def build_controller(scn: Scenario, v: Variant):
+    """The controller slave of a variant."""
+    if v.controller == "passive":
+        return Passive("controller")
+    model = quarter_car_lpv(scn.model_parameters, scn.Ts, v.settings.beta,
+                            sensor_matrix(v.sensors))
+    if v.controller == "lqr":
+        norm = model.normalized(QUARTER_CAR_SX, [v.settings.umax], [1.0], [1.0] * model.ny)
+        return StateFeedbackLQR("controller", norm, v.settings.Q, v.settings.R, v.settings.umax)
+    return ORFTPCController("controller", model, v.settings)
+
+
+def build_system(scn: Scenario, v: Variant, base: Path) -> System:
+    """Road, plant FMU, fault block and controller of variant ``v``, connected by name."""
+    plant_ref = scn.plant_path(base)
+    fmu = cached_fmu(plant_ref) if plant_ref in BUILTIN_PLANTS else plant_ref
+    plant = load_fmu("plant", fmu, scn.parameters)
+    road = RoadBlock("road", scn.road, scn.Ts)
+    fault = FaultBlock("fault", len(v.sensors), [_fresh(f) for f in scn.faults])
+    ctrl = build_controller(scn, v)
+    P = scn.ports
+    conns = [("road.w", f"plant.{P['w']}"), ("controller.u", f"plant.{P['u']}"),
+             ([f"plant.{P[s]}" for s in v.sensors], "fault.y_true")]
+    if "y_f[1]" in ctrl.inputs:
+        conns.append(("fault.y_f", "controller.y_f"))
+    if "x[1]" in ctrl.inputs:
+        conns.append(([f"plant.{P[s]}" for s in STATE_NAMES], "controller.x"))
+    if "w" in ctrl.inputs:
+        conns.append(("road.w", "controller.w"))
+    return System([road, plant, fault, ctrl], conns)
+
+
+def _fresh(f):
+    """A copy of a fault with its internal state (held value, noise generator) reset."""
+    from dataclasses import replace
+
+    return replace(f, _held=None, _rng=None, _draw=None)
+
+
+@dataclass
+class ScenarioResult:
+    """Traces and metrics of every variant."""
+
+    traces: dict[str, pd.DataFrame] = field(default_factory=dict)
+    metrics: dict[str, dict] = field(default_factory=dict)
+    notes: dict[str, str] = field(default_factory=dict)
+
+
+def metric_columns(scn: Scenario) -> dict[str, str]:
+    """Trace columns the metrics read."""
+    P = scn.ports
+    return {"body_acc": f"plant.{P['body_acc']}", "x1": f"plant.{P['x1']}",
+            "x3": f"plant.{P['x3']}", "tire_force": f"plant.{P['tire_force']}",
+            "u": "controller.u"}
+
+
+def run_scenario(scn: Scenario, out: Path | None, base: Path, progress=None,
+                 variants: list[str] | None = None) -> ScenarioResult:
+    """Run every variant (or the named ones) and write traces and ``metrics.json``.
+
+    Each variant's trace is written incrementally to ``out/variants/<name>/trace.csv``; at the
+    end ``out/trace.csv`` holds all of them side by side (``<variant>.<component>.<var>``).
+    A failing variant keeps its trace and stops the run with the master's error.
+    """
+    res = ScenarioResult()
+    for v in scn.variants:
+        if variants and v.name not in variants:
+            continue
+        system = build_system(scn, v, base)
+        csv = None if out is None else out / "variants" / v.name / "trace.csv"
+        result = run(system, Settings(stop_time=scn.stop_time, step=scn.Ts,
+                                      algorithm=scn.algorithm, progress=progress),
+                     out_csv=csv, parquet=True)
+        res.traces[v.name] = result.trace
+        m = compute_metrics(result.trace, metric_columns(scn),
+                            scn.model_parameters.static_tire_load, scn.zmax)
+        m.update(road_known=v.road_known, true_state=v.true_state, sensors=v.sensors,
+                 controller=v.controller, algorithm=result.algorithm,
+                 wall_time_s={k: round(t, 4) for k, t in result.wall_time.items()})
+        if v.controller == "orftpc":
+            ctrl = system.components["controller"]
+            st = result.trace["controller.solve_time"].to_numpy()
+            m.update(mpc_status_counts=ctrl.counts, observer=v.settings.observer,
+                     solve_time_median_ms=float(np.median(st) * 1e3),
+                     solve_time_p95_ms=float(np.percentile(st, 95) * 1e3))
+            if ctrl.design is not None:
+                m.update(observer_gamma=ctrl.design.gamma, observer_margin=ctrl.design.margin)
+        res.metrics[v.name] = m
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        wide = pd.concat([df.set_index("time").add_prefix(f"{n}.") for n, df in
+                          res.traces.items()], axis=1).reset_index()
+        from master.trace import TraceWriter
+
+        w = TraceWriter(list(wide.columns[1:]), out / "trace.csv")
+        for row in wide.itertuples(index=False):
+            w.append(row[0], list(row[1:]))
+        w.close()
+        (out / "metrics.json").write_text(json.dumps({"variants": res.metrics}, indent=2) + "\n")
+    return res

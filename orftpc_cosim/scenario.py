@@ -1,0 +1,226 @@
+"""Scenario files (TOML) and how a scenario becomes co-simulated systems, one per variant.
+
+A scenario holds the control period, stop time, the plant (built-in or an FMU path, parameter
+overrides, a port mapping), the sensors, the road, the faults and one or more variants (a
+controller each), all run on the same road and faults. Unknown keys and wrong types are
+rejected with their dotted name, every problem at once. See ``examples/paper.toml``.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from orftpc_cosim.controllers import ORFTPCSettings
+from orftpc_cosim.errors import ScenarioError
+from orftpc_cosim.faults import Fault
+from orftpc_cosim.quarter_car import STATE_NAMES, QuarterCarParameters
+from orftpc_cosim.roads import ISO8608, Bump, PaperFormula, Sine
+
+BUILTIN_PLANTS = ("QuarterCar", "LinearQuarterCar")
+CONTROLLERS = ("passive", "lqr", "orftpc")
+#: Ports the controller side expects of a plant; ``[plant.ports]`` maps them to its names.
+PLANT_PORTS = ("u", "w", *STATE_NAMES, "body_acc", "tire_force")
+
+_ROADS = {
+    "bump": (Bump, {"amplitude": float, "length": float, "speed_kmh": float, "start": float}),
+    "paper": (PaperFormula, {"amplitude": float}),
+    "sine": (Sine, {"amplitude": float, "frequency": float}),
+    "iso8608": (ISO8608, {"road_class": str, "speed_kmh": float, "seed": int,
+                          "n_waves": int}),
+}
+_FAULT_FIELDS = {f.name: f.type for f in fields(Fault) if not f.name.startswith("_")}
+_TYPES = {"float": float, "int": int, "str": str, "bool": bool, "float | None": float,
+          "int | None": int}
+
+
+def _check(table: dict, schema: dict[str, type], where: str, problems: list[str]) -> dict:
+    """Keep known keys of the right type; record every unknown key and wrong type."""
+    out = {}
+    for key, value in table.items():
+        if key not in schema:
+            problems.append(f"unknown key {where}.{key}; expected one of {sorted(schema)}")
+            continue
+        kinds = schema[key] if isinstance(schema[key], tuple) else (schema[key],)
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        ok = any(number if k is float else isinstance(value, k)
+                 and not (k is int and isinstance(value, bool)) for k in kinds)
+        if not ok:
+            names = " or ".join(k.__name__ for k in kinds)
+            problems.append(f"key {where}.{key} has the wrong type; expected {names}, "
+                            f"got {type(value).__name__} {value!r}")
+            continue
+        out[key] = float(value) if kinds[0] is float and number else value
+    return out
+
+
+_SETTINGS_SCHEMA = {f.name: _TYPES.get(str(f.type), (float, list) if "float |" in str(f.type)
+                                     else list) for f in fields(ORFTPCSettings)}
+
+
+@dataclass
+class Variant:
+    """One run of the scenario: a controller and its settings."""
+
+    name: str
+    controller: str
+    settings: ORFTPCSettings
+    sensors: list[str]
+
+    @property
+    def road_known(self) -> bool:
+        """Whether the controller is given the road velocity."""
+        return self.controller == "orftpc" and self.settings.preview
+
+    @property
+    def true_state(self) -> bool:
+        """Whether the controller is given the true state (a reference, not realizable)."""
+        return self.controller == "lqr" or (self.controller == "orftpc"
+                                            and self.settings.observer == "true-state")
+
+
+@dataclass
+class Scenario:
+    """A parsed scenario (see the module docstring)."""
+
+    Ts: float
+    stop_time: float
+    algorithm: str
+    plant: str
+    parameters: dict[str, float]
+    ports: dict[str, str]
+    sensors: list[str]
+    road: Any
+    faults: list[Fault]
+    variants: list[Variant]
+    zmax: float = 0.04
+    source: str = "scenario"
+    model_parameters: QuarterCarParameters = field(default_factory=QuarterCarParameters)
+    description: str = ""
+
+    def plant_path(self, base: Path) -> Path | str:
+        """The plant FMU: a built-in name, or a path resolved against the scenario folder."""
+        if self.plant in BUILTIN_PLANTS:
+            return self.plant
+        p = Path(self.plant).expanduser()
+        return p if p.is_absolute() else (base / p)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file.
+
+    Raises
+    ------
+    ScenarioError
+        Missing file, TOML syntax error, unknown keys, wrong types or invalid values; every
+        problem is listed.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"scenario file {str(path)!r} does not exist", str(path))
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"not valid TOML: {e}", str(path)) from None
+    return parse_scenario(data, str(path))
+
+
+def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
+    """Validate a scenario given as nested dicts (the parsed TOML)."""
+    p: list[str] = []
+    top = _check(data, {"description": str, "simulation": dict, "plant": dict, "sensors": dict,
+                        "road": dict, "faults": list, "controller": dict, "variants": list,
+                        "metrics": dict}, "scenario", p)
+    sim = _check(top.get("simulation", {}), {"Ts": float, "stop_time": float,
+                                             "algorithm": str}, "simulation", p)
+    Ts, stop = sim.get("Ts", 0.01), sim.get("stop_time", 4.0)
+    if not Ts > 0:
+        p.append(f"simulation.Ts = {Ts} must be > 0")
+    elif not stop > 0 or abs(stop / Ts - round(stop / Ts)) > 1e-9 * stop / Ts:
+        p.append(f"simulation.stop_time = {stop} must be a positive multiple of Ts = {Ts}")
+    plant = _check(top.get("plant", {}), {"fmu": str, "parameters": dict, "ports": dict},
+                   "plant", p)
+    params = _check(plant.get("parameters", {}),
+                    {k: float for k in (*QuarterCarParameters.__dataclass_fields__,
+                                        "max_substep")}, "plant.parameters", p)
+    ports = _check(plant.get("ports", {}), dict.fromkeys(PLANT_PORTS, str), "plant.ports", p)
+    ports = {k: ports.get(k, k) for k in PLANT_PORTS}
+    sensors_t = _check(top.get("sensors", {}), {"outputs": list}, "sensors", p)
+    sensors = sensors_t.get("outputs", ["x3", "x4"])
+    p += _sensor_problems(sensors, "sensors.outputs")
+    road = _road(top.get("road", {"kind": "bump"}), Ts, p)
+    faults = []
+    for i, f in enumerate(top.get("faults", [])):
+        where = f"faults[{i}]"
+        if not isinstance(f, dict):
+            p.append(f"{where} must be a table")
+            continue
+        kw = _check(f, {k: _TYPES.get(str(t), float) for k, t in _FAULT_FIELDS.items()},
+                    where, p)
+        if "kind" not in kw:
+            p.append(f"{where} has no 'kind'")
+            continue
+        fault = Fault(**kw)
+        p += [f"{where}: {m}" for m in fault.problems(len(sensors))]
+        faults.append(fault)
+    defaults = _check(top.get("controller", {}), _SETTINGS_SCHEMA, "controller", p)
+    variants = []
+    for i, v in enumerate(top.get("variants", [{"name": "passive", "controller": "passive"}])):
+        where = f"variants[{i}]"
+        if not isinstance(v, dict):
+            p.append(f"{where} must be a table")
+            continue
+        kw = _check(v, {"name": str, "controller": str, "sensors": list, **_SETTINGS_SCHEMA},
+                    where, p)
+        name, ctrl = kw.pop("name", f"variant{i}"), kw.pop("controller", "orftpc")
+        vs = kw.pop("sensors", sensors)
+        p += _sensor_problems(vs, f"{where}.sensors")
+        if ctrl not in CONTROLLERS:
+            p.append(f"{where}.controller {ctrl!r} is unknown; expected one of {list(CONTROLLERS)}")
+        if "." in name or name in (x.name for x in variants):
+            p.append(f"{where}.name {name!r} must be unique and contain no '.'")
+        settings = ORFTPCSettings(**{**defaults, **kw})
+        p += [f"{where}: {m}" for m in settings.problems()]
+        if faults and vs != sensors:
+            p += [f"{where}: fault on sensor {f.sensor} is out of range for sensors {vs}"
+                  for f in faults if f.sensor > len(vs)]
+        variants.append(Variant(name, ctrl, settings, list(vs)))
+    zmax = _check(top.get("metrics", {}), {"zmax": float}, "metrics", p).get("zmax", 0.04)
+    try:
+        model_params = QuarterCarParameters.from_overrides(
+            {k: v for k, v in params.items() if k != "max_substep"})
+    except ScenarioError as e:
+        p += e.problems
+        model_params = QuarterCarParameters()
+    if p:
+        raise ScenarioError(p, source)
+    return Scenario(Ts=Ts, stop_time=stop, algorithm=sim.get("algorithm", "jacobi"),
+                    plant=plant.get("fmu", "QuarterCar"), parameters=params, ports=ports,
+                    sensors=list(sensors), road=road, faults=faults, variants=variants,
+                    zmax=zmax, source=source, model_parameters=model_params,
+                    description=top.get("description", ""))
+
+
+def _sensor_problems(sensors: list, where: str) -> list[str]:
+    bad = [s for s in sensors if s not in STATE_NAMES]
+    if not sensors:
+        return [f"{where} is empty; expected one or more of {list(STATE_NAMES)}"]
+    return [f"{where} names {s!r}; expected one of {list(STATE_NAMES)}" for s in bad]
+
+
+def _road(table: dict, Ts: float, p: list[str]):
+    kind = table.get("kind", "bump")
+    if kind not in _ROADS:
+        p.append(f"road.kind {kind!r} is unknown; expected one of {sorted(_ROADS)}")
+        return None
+    cls, schema = _ROADS[kind]
+    kw = _check({k: v for k, v in table.items() if k != "kind"}, schema, "road", p)
+    if "speed_kmh" in kw:
+        kw["speed"] = kw.pop("speed_kmh") / 3.6
+    try:
+        return cls(Ts=Ts, **kw) if cls is PaperFormula else cls(**kw)
+    except ValueError as e:
+        p.append(f"road: {e}")
+        return None

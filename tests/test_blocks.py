@@ -1,0 +1,104 @@
+"""Fault and road blocks: each output equals its formula."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.signal import welch
+
+from orftpc_cosim.faults import Fault, FaultBlock
+from orftpc_cosim.roads import ISO8608, Bump, PaperFormula, RoadBlock
+
+
+def out_at(block, t, y):
+    block.time = t
+    block.set_inputs({f"y_true[{i + 1}]": v for i, v in enumerate(y)})
+    return block.get_outputs()
+
+
+@pytest.mark.parametrize("t", [0.0, 0.99, 1.0, 1.7, 3.3])
+def test_each_fault_kind_equals_its_formula(t):
+    y = [0.02, -0.3]
+    cases = [
+        (Fault("bias", 1, start=1.0, value=0.1), lambda: y[0] + 0.1),
+        (Fault("drift", 1, start=1.0, rate=0.05), lambda: y[0] + 0.05 * (t - 1.0)),
+        (Fault("sinusoid", 1, start=1.0, amplitude=0.35, omega=0.5, offset=0.4),
+         lambda: y[0] + 0.35 * (math.cos(0.5 * t) + 0.4)),
+        (Fault("gain", 1, start=1.0, factor=0.5), lambda: 0.5 * y[0]),
+        (Fault("stuck", 1, start=1.0, value=0.07), lambda: 0.07),
+        (Fault("dropout", 1, start=1.0, period=1.0, duration=0.5),
+         lambda: 0.0 if math.fmod(t - 1.0, 1.0) < 0.5 else y[0]),
+    ]
+    for fault, formula in cases:
+        o = out_at(FaultBlock("f", 2, [fault]), t, y)
+        expected = formula() if t >= 1.0 else y[0]
+        assert o["y_f[1]"] == pytest.approx(expected, abs=1e-15), fault.kind
+        assert o["y_f[2]"] == y[1]
+        assert o["f[1]"] == pytest.approx(expected - y[0], abs=1e-15)
+
+
+def test_faults_compose_in_order_and_respect_windows():
+    b = FaultBlock("f", 1, [Fault("gain", 1, factor=2.0), Fault("bias", 1, value=1.0, stop=2.0)])
+    assert out_at(b, 1.0, [3.0])["y_f[1]"] == 7.0
+    assert out_at(b, 2.0, [3.0])["y_f[1]"] == 6.0
+
+
+def test_noise_is_seeded_and_drawn_once_per_time():
+    def series(seed):
+        b = FaultBlock("f", 1, [Fault("noise", 1, std=0.1, seed=seed)])
+        vals = []
+        for k in range(200):
+            vals.append(out_at(b, k * 0.01, [0.0])["y_f[1]"])
+            assert out_at(b, k * 0.01, [0.0])["y_f[1]"] == vals[-1]
+        return np.array(vals)
+
+    a, b = series(3), series(3)
+    assert np.array_equal(a, b)
+    expected = 0.1 * np.random.default_rng(3).standard_normal(200)
+    np.testing.assert_allclose(a, expected)
+
+
+def test_stuck_without_value_holds_the_value_at_start():
+    b = FaultBlock("f", 1, [Fault("stuck", 1, start=1.0)])
+    assert out_at(b, 0.5, [1.0])["y_f[1]"] == 1.0
+    assert out_at(b, 1.0, [2.0])["y_f[1]"] == 2.0
+    assert out_at(b, 1.5, [5.0])["y_f[1]"] == 2.0
+
+
+def test_bad_faults_are_listed():
+    with pytest.raises(ValueError, match="sensor 3 is out of range.*unknown"):
+        FaultBlock("f", 2, [Fault("bias", 3, value=1.0), Fault("oops", 1)])
+
+
+def test_bump_formula_and_step_average_velocity():
+    bump = Bump(0.1, 5.0, 12.5, 0.5)
+    t = 0.5 + 0.1
+    assert bump.z0(t) == pytest.approx(0.05 * (1 - math.cos(2 * math.pi * 12.5 * 0.1 / 5)))
+    assert bump.z0(0.4) == 0.0 and bump.z0(0.5 + 0.4 + 1e-9) == 0.0
+    road = RoadBlock("r", bump, 0.01)
+    z = 0.0
+    for k in range(120):
+        road.time = k * 0.01
+        z += road.get_outputs()["w"] * 0.01
+        assert z == pytest.approx(bump.z0((k + 1) * 0.01), abs=1e-12)
+
+
+def test_paper_formula_is_the_printed_sequence():
+    r = PaperFormula(Ts=0.01)
+    for k in (0, 1, 7, 50):
+        assert r.w(k * 0.01) == pytest.approx(0.05 * math.cos(math.pi * k) *
+                                              math.sin(0.26 * math.pi * k))
+
+
+def test_iso8608_psd_matches_the_class_in_its_band():
+    """Welch PSD of the generated spatial profile against Gd(n) of ISO 8608 class C."""
+    road = ISO8608("C", speed=10.0, seed=1, n_min=0.05, n_max=2.0, n_waves=600)
+    dx = 0.05
+    x = np.arange(0, 4000, dx)
+    z = np.array([road.z0(xi / road.V) for xi in x])
+    f, pxx = welch(z, fs=1 / dx, nperseg=4096)
+    band = (f > 0.1) & (f < 1.5)
+    ratio = pxx[band] / ISO8608.psd("C", f[band])
+    assert 0.6 < np.median(ratio) < 1.5
+    with pytest.raises(ValueError, match="class 'Z'"):
+        ISO8608("Z")
