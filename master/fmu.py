@@ -73,7 +73,8 @@ class FMUComponent(Component):
         unknown = [k for k in self.start_values if k not in self.elements]
         if unknown:
             raise ConfigurationError(
-                [f"FMU {self.label} has no variable {k!r} to set a start value for" for k in unknown])
+                [f"FMU {self.label} has no variable {k!r} to set a start value for"
+                 for k in unknown])
         self._out_plan = self._plan(list(self.outputs))
 
     def _size(self, variable) -> int | None:

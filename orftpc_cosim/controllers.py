@@ -101,9 +101,9 @@ class ORFTPCSettings:
     fault_increment: float | list[float] = 1.0
     """Observer weight on the fault increment ``d_f`` (normalized), one for all sensors or one
     per sensor."""
-    noise_weight: float = 0.01
+    noise_weight: float = 0.1
     """Observer weight on sensor noise (normalized)."""
-    decay: float = 0.99
+    decay: float = 1.0
     """Decay-rate bound ``lambda`` of the observer LMI."""
     fault_error_weight: float = 0.0
     """Weight of the fault-estimate error in the observer's performance output."""
@@ -156,7 +156,11 @@ def design_observer(model: LPVModel, s: ORFTPCSettings) -> ObserverDesign:
                               hint=hint)
     aug = dynamic_fault_matrices(model)
     nw = model.D[0].shape[1]
-    inc = np.broadcast_to(np.asarray(s.fault_increment, float), (ny,))
+    inc = np.atleast_1d(np.asarray(s.fault_increment, float))
+    if inc.size not in (1, ny):
+        raise ScenarioError(f"fault_increment has {inc.size} entries for {ny} sensors; expected "
+                            f"one or {ny}", "controller")
+    inc = np.broadcast_to(inc, (ny,))
     W = np.diag([s.road_weight] * nw + list(inc))
     Bd = [np.hstack([d @ W, np.zeros((nx + ny, ny))]) for d in aug["D"]]
     Dv = np.hstack([np.zeros((ny, nw + ny)), s.noise_weight * np.eye(ny)])

@@ -11,7 +11,8 @@ class ScenarioError(OrftpcError, ValueError):
 
     def __init__(self, problems: list[str] | str, source: str = "scenario"):
         self.problems = [problems] if isinstance(problems, str) else list(problems)
-        head = f"{source}: " if len(self.problems) == 1 else f"{source}: {len(self.problems)} problems:\n  - "
+        n = len(self.problems)
+        head = f"{source}: " if n == 1 else f"{source}: {n} problems:\n  - "
         super().__init__(head + "\n  - ".join(self.problems))
 
 

@@ -71,8 +71,8 @@ def table2(metrics: dict[str, dict], reference: str = "passive") -> str:
     for label, idx in (("paper: passive", 0), ("paper: active FTPC", 1)):
         (am, ar), (dm, dr), (tm, tr) = (PAPER_TABLE2[k][idx] for k in
                                          ("body_acc", "susp_defl", "tire_defl"))
-        change = f"{100 * (PAPER_TABLE2['body_acc'][1][1] / PAPER_TABLE2['body_acc'][0][1] - 1):+.0f}%" \
-            if idx else ""
+        acc = PAPER_TABLE2["body_acc"]
+        change = f"{100 * (acc[1][1] / acc[0][1] - 1):+.0f}%" if idx else ""
         lines.append(f"{label:<28}{am:9.3f}{ar:9.3f}{dm:10.4f}{dr:10.4f}{tm:10.4f}{tr:11.3e}"
                      f"{change:>10}{'':>8}{'':>6}")
     return "\n".join(lines)

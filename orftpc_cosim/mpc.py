@@ -155,16 +155,20 @@ class RobustMPC:
         nx = A0.shape[0]
         if A0.shape != (nx, nx):
             raise DimensionError(f"vertices[0] matrix A is not square; got shape {A0.shape}")
-        nu = np.atleast_2d(np.asarray(vertices[0][1], float)).reshape(nx, -1).shape[1]
+        def column(m):
+            m = np.asarray(m, float)
+            return m[:, None] if m.ndim == 1 else m
+
+        nu = column(vertices[0][1]).shape[1]
         self.A, self.B, self.D = [], [], []
         for i, v in enumerate(vertices):
             if len(v) not in (2, 3):
                 raise DimensionError(f"vertices[{i}] must be (A, B) or (A, B, D); got {len(v)} "
                                      "matrices")
             self.A.append(as_matrix(f"vertices[{i}] A", v[0], nx, nx))
-            self.B.append(as_matrix(f"vertices[{i}] B", np.reshape(v[1], (nx, -1)), nx, nu))
+            self.B.append(as_matrix(f"vertices[{i}] B", column(v[1]), nx, nu))
             if len(v) == 3:
-                self.D.append(as_matrix(f"vertices[{i}] D", np.reshape(v[2], (nx, -1)), nx))
+                self.D.append(as_matrix(f"vertices[{i}] D", column(v[2]), nx))
         if disturbance_weight is not None:
             if len(self.D) != len(self.A):
                 raise DimensionError("disturbance_weight needs D in every vertex (A, B, D)")

@@ -180,7 +180,7 @@ class DynamicFaultObserver(_Observer):
         \hat\eta(k+1) = A_a(\rho) \hat\eta(k) + B_a u(k) + L(\rho) (y_f(k) - C_a \hat\eta(k))
         \;[+ D w(k)]
 
-    ``estimate`` returns the one-step prediction ``eta_hat(k|k-1)``.
+    ``estimate`` returns the filtered ``eta_hat(k|k)`` of the current sample.
 
     Parameters
     ----------
@@ -197,8 +197,22 @@ class DynamicFaultObserver(_Observer):
         self.eta = np.zeros(n) if eta0 is None else np.asarray(eta0, float).copy()
 
     def estimate(self, y_f) -> tuple[np.ndarray, np.ndarray]:
-        """``(x_hat(k), f_hat(k))``: the prediction ``eta_hat(k|k-1)``."""
-        return self.eta[: self.model.nx].copy(), self.eta[self.model.nx:].copy()
+        r"""``(x_hat(k), f_hat(k))`` from the filtered estimate of the current sample.
+
+        .. math::
+
+            \hat\eta(k|k) = \hat\eta(k|k-1) + A_a(\rho)^{-1} L(\rho)
+            (y_f(k) - C_a \hat\eta(k|k-1))
+
+        Since ``L = A_a M`` with ``M = A_a^{-1} L``, the prediction update is
+        ``eta(k+1|k) = A_a eta(k|k) + B_a u``: the same error dynamics the LMI certifies,
+        without the one-sample delay of the prediction.
+        """
+        rho = self.model.weights(self.eta[: self.model.nx])
+        Aa = sum(r * a for r, a in zip(rho, self.aug["A"]))
+        innovation = np.atleast_1d(y_f) - self.aug["C"] @ self.eta
+        eta = self.eta + np.linalg.solve(Aa, self.gain(rho) @ innovation)
+        return eta[: self.model.nx], eta[self.model.nx:]
 
     def update(self, u, y_f, w, rho) -> None:
         """``eta_hat(k) -> eta_hat(k+1)``."""

@@ -1,0 +1,65 @@
+"""Closed-loop runs of the paper's scenario through the CLI (FMU plant, master, blocks)."""
+
+import json
+import math
+
+import pytest
+
+from orftpc_cosim.cli import main
+
+VARIANTS = ["passive", "descriptor_road_unknown", "dynamic_fault"]
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    args = ["run", "examples/paper.toml", "--out", str(out), "--quiet"]
+    for v in VARIANTS:
+        args += ["--variant", v]
+    assert main(args) == 0
+    return out, json.loads((out / "metrics.json").read_text())["variants"]
+
+
+def test_passive_matches_method_md(paper_run):
+    """method.md section 6: passive body-acceleration RMS 1.53 m/s^2, peak stroke 0.074 m."""
+    m = paper_run[1]["passive"]
+    assert m["body_acc_rms"] == pytest.approx(1.53, abs=0.01)
+    assert m["susp_defl_max"] == pytest.approx(0.074, abs=0.001)
+    assert m["stroke_violations"] > 0 and m["u_max"] == 0
+
+
+def test_descriptor_observer_with_road_unknown_behaves_like_passive(paper_run):
+    """method.md 4.2: x_hat is a model simulation that never sees the road."""
+    m = paper_run[1]
+    assert m["descriptor_road_unknown"]["body_acc_rms"] == pytest.approx(
+        m["passive"]["body_acc_rms"], rel=0.02)
+    assert m["descriptor_road_unknown"]["road_known"] is False
+
+
+def test_dynamic_fault_observer_cuts_body_acceleration_by_30_percent(paper_run):
+    out, m = paper_run
+    dfo, passive = m["dynamic_fault"], m["passive"]
+    assert dfo["road_known"] is False and dfo["true_state"] is False
+    assert dfo["body_acc_rms"] <= 0.70 * passive["body_acc_rms"], (
+        f"body_acc_rms {dfo['body_acc_rms']:.3f} vs passive {passive['body_acc_rms']:.3f}")
+    assert dfo["u_max"] <= 1500.0 + 1e-9
+    import pandas as pd
+
+    tr = pd.read_csv(out / "variants" / "dynamic_fault" / "trace.csv")
+    assert tr["controller.u"].abs().max() <= 1500.0 + 1e-9
+    assert set(tr["controller.mpc_status"].unique()) <= {0.0, 1.0, 2.0, 3.0}
+    for key in ("controller.gamma", "controller.rho[1]", "controller.xhat[3]",
+                "controller.fhat[1]", "controller.solve_time"):
+        assert key in tr.columns
+
+
+def test_outputs_are_written(paper_run):
+    out, m = paper_run
+    assert set(m) == set(VARIANTS)
+    for name in ("trace.csv", "metrics.json", "control.png", "passive_vs_active.png",
+                 "states.png", "fault.png"):
+        assert (out / name).stat().st_size > 0
+    for v in m.values():
+        for key in ("body_acc_max", "body_acc_rms", "susp_defl_max", "susp_defl_rms",
+                    "tire_defl_max", "tire_defl_rms", "u_max", "stroke_violations"):
+            assert math.isfinite(v[key])

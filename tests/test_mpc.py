@@ -1,0 +1,93 @@
+"""RobustMPC (method.md 5.2) against independent computations, and its bad-input errors."""
+
+import numpy as np
+import pytest
+from scipy.linalg import solve_discrete_are
+
+from orftpc_cosim.errors import DimensionError
+from orftpc_cosim.mpc import RobustMPC
+
+
+def test_single_vertex_without_active_constraint_gives_the_lqr_gain():
+    """One vertex, common Lyapunov, umax large: the LMI optimum is the LQR, F = -K and
+    gamma = x' P x with P from the discrete Riccati equation (derived independently)."""
+    A = np.array([[1.0, 0.1], [0.0, 1.0]])
+    B = np.array([[0.005], [0.1]])
+    Q, R = np.eye(2), np.array([[0.1]])
+    P = solve_discrete_are(A, B, Q, R)
+    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    x = np.array([0.3, -0.2])
+    for lyap in ("common", "parameter-dependent"):
+        sol = RobustMPC([(A, B)], Q, R, umax=1e4, lyapunov=lyap).solve(x)
+        assert sol.status == "optimal" and sol.certified
+        assert sol.gamma == pytest.approx(x @ P @ x, rel=1e-4)
+        np.testing.assert_allclose(sol.F, -K, rtol=1e-3, atol=1e-5)
+
+
+def test_kothare_polytopic_example_respects_bound_and_decreases_cost():
+    """Kothare et al. (1996) example 1: A = [[1, 0.1], [0, 1 - 0.1 K]], K in [0.1, 10],
+    B = [0, 0.0787]', umax = 1. Closed loop under the worst vertex: |u| <= 1 always and the
+    certified cost bound gamma never increases (the Lyapunov argument)."""
+    verts = [(np.array([[1, 0.1], [0, 1 - 0.1 * k]]), np.array([[0.0], [0.0787]]))
+             for k in (0.1, 10.0)]
+    for lyap in ("common", "parameter-dependent"):
+        mpc = RobustMPC(verts, np.eye(2), np.array([[2e-5]]), umax=1.0, lyapunov=lyap)
+        x = np.array([0.05, 0.0])
+        gammas = []
+        rng = np.random.default_rng(1)
+        for _ in range(40):
+            sol = mpc.solve(x)
+            assert abs(sol.u[0]) <= 1.0 + 1e-9
+            if sol.status == "optimal":
+                gammas.append(sol.gamma)
+            lam = rng.uniform()
+            A = lam * verts[0][0] + (1 - lam) * verts[1][0]
+            x = A @ x + verts[0][1] @ sol.u
+        assert len(gammas) > 10
+        assert all(g2 <= g1 * (1 + 1e-4) for g1, g2 in zip(gammas, gammas[1:]))
+        assert np.linalg.norm(x) < 0.05
+
+
+def test_parameter_dependent_is_no_worse_than_common():
+    verts = [(np.array([[1, 0.1], [0, 1 - 0.1 * k]]), np.array([[0.0], [0.0787]]))
+             for k in (0.1, 10.0)]
+    x = np.array([0.05, 0.01])
+    g = {ly: RobustMPC(verts, np.eye(2), np.array([[2e-5]]), 1.0, lyapunov=ly).solve(x).gamma
+         for ly in ("common", "parameter-dependent")}
+    assert g["parameter-dependent"] <= g["common"] * (1 + 1e-5)
+
+
+def test_fast_and_naive_paths_agree():
+    verts = [(np.array([[1, 0.1], [0, 1 - 0.1 * k]]), np.array([[0.0], [0.0787]]))
+             for k in (0.1, 10.0)]
+    x = np.array([0.05, 0.01])
+    a = RobustMPC(verts, np.eye(2), np.array([[2e-5]]), 1.0, fast=True).solve(x)
+    b = RobustMPC(verts, np.eye(2), np.array([[2e-5]]), 1.0, fast=False).solve(x)
+    assert a.gamma == pytest.approx(b.gamma, rel=1e-5)
+    np.testing.assert_allclose(a.F, b.F, rtol=1e-3)
+
+
+def test_zero_state_is_skipped_and_keeps_the_last_gain():
+    A, B = np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[0.0], [0.1]])
+    mpc = RobustMPC([(A, B)], np.eye(2), np.eye(1), 10.0)
+    first = mpc.solve(np.array([1.0, 0.0]))
+    second = mpc.solve(np.zeros(2))
+    assert second.status == "skipped"
+    np.testing.assert_array_equal(second.F, first.F)
+    assert mpc.counts == {"optimal": 1, "skipped": 1, "inaccurate": 0, "failed": 0}
+
+
+@pytest.mark.parametrize("args, match", [
+    (dict(vertices=[]), "vertices is empty"),
+    (dict(vertices=[(np.ones((2, 3)), np.ones((2, 1)))]), "not square"),
+    (dict(vertices=[(np.eye(2), np.ones((3, 1)))]), "wrong number of rows"),
+    (dict(umax=0.0), "umax must be > 0"),
+    (dict(Q=-np.eye(2)), "Q is not symmetric positive semidefinite"),
+    (dict(R=np.zeros((1, 1))), "R is not symmetric positive definite"),
+    (dict(lyapunov="magic"), "lyapunov 'magic' is unknown"),
+])
+def test_bad_input_names_the_argument(args, match):
+    kw = dict(vertices=[(np.eye(2), np.ones((2, 1)))], Q=np.eye(2), R=np.eye(1), umax=1.0)
+    kw.update(args)
+    with pytest.raises(DimensionError, match=match):
+        RobustMPC(**kw)

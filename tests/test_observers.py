@@ -1,0 +1,162 @@
+"""Observers (method.md section 4) and the LMI synthesis (5.1)."""
+
+import numpy as np
+import pytest
+
+from orftpc_cosim.controllers import ORFTPCSettings, design_observer
+from orftpc_cosim.errors import DimensionError, InfeasibleLMIError
+from orftpc_cosim.lmi import common_lyapunov_exists, observer_gains
+from orftpc_cosim.lpv import QUARTER_CAR_SX, LPVModel, quarter_car_lpv, stroke_weights, zoh
+from orftpc_cosim.observers import (
+    DescriptorObserver,
+    DynamicFaultObserver,
+    VirtualObserver,
+    descriptor_matrices,
+)
+from orftpc_cosim.quarter_car import QuarterCarParameters, continuous_matrices
+
+RNG = np.random.default_rng(0)
+
+
+def normalized_model(C=None, Ns=2e5):
+    m = quarter_car_lpv(QuarterCarParameters(Ns=Ns), 0.01, 0.2, C)
+    Sy = [np.max(np.abs(r) * np.array(QUARTER_CAR_SX)) for r in m.C]
+    return m.normalized(QUARTER_CAR_SX, [1500.0], [1.0], Sy)
+
+
+@pytest.mark.parametrize("ny", [1, 2, 3])
+def test_descriptor_identity(ny):
+    C = RNG.standard_normal((ny, 4))
+    dm = descriptor_matrices(C)
+    np.testing.assert_allclose(dm["T1"] @ dm["E1"] + dm["T2"] @ dm["E2"], np.eye(4 + ny),
+                               atol=1e-14)
+
+
+def test_zoh_matches_closed_form_for_a_scalar():
+    A, B = np.array([[-2.0]]), np.array([[3.0]])
+    Ad, Bd = zoh(A, B, 0.1)
+    assert Ad[0, 0] == pytest.approx(np.exp(-0.2))
+    assert Bd[0, 0] == pytest.approx(3.0 / 2.0 * (1 - np.exp(-0.2)))
+
+
+def test_lpv_vertices_and_weights():
+    p = QuarterCarParameters()
+    m = quarter_car_lpv(p, 0.01, 0.2)
+    A2c = continuous_matrices(p, 0.04)[0]
+    assert A2c[1, 2] == pytest.approx((p.ks + p.Ns * 0.04) / p.mus)
+    assert A2c[3, 2] == pytest.approx(-(p.ks + p.Ns * 0.04) / p.ms)
+    w = stroke_weights(0.2)
+    np.testing.assert_allclose(w([0, 0, 0.1, 0]), [0.75, 0.25])
+    np.testing.assert_allclose(w([0, 0, 0.5, 0]), [0.0, 1.0])
+    np.testing.assert_allclose(m.at([0.75, 0.25])[0], 0.75 * m.A[0] + 0.25 * m.A[1])
+
+
+def test_real_observer_reproduces_virtual_observer():
+    """Fed the same data, eq. 9 (typos fixed) equals eq. 7 to 1e-10, scheduled gains too."""
+    m = normalized_model()
+    L = [RNG.standard_normal((6, 2)) * 0.1 for _ in range(2)]
+    for preview in (False, True):
+        real = DescriptorObserver(m, L, preview=preview)
+        y = RNG.standard_normal((101, 2))
+        virt = VirtualObserver(m, L, preview=preview, eta0=real.V + real.dm["T2"] @ y[0])
+        for k in range(100):
+            u, w, rho = RNG.standard_normal(1), RNG.standard_normal(1), RNG.dirichlet([1, 1])
+            x_hat, f_hat = real.estimate(y[k])
+            np.testing.assert_allclose(np.r_[x_hat, f_hat], virt.eta, atol=1e-10)
+            real.update(u, y[k], w, rho)
+            virt.step(u, y[k], y[k + 1], w, rho)
+
+
+def test_descriptor_error_is_block_triangular_with_open_loop_state_error():
+    """In z = [e_x; E2 e] the error matrix is [[A, -L1], [0, -(C L1 + L2)]]: e_x ignores L."""
+    m = normalized_model()
+    dm = descriptor_matrices(m.C)
+    L = RNG.standard_normal((6, 2))
+    Acal = dm["T1"] @ np.hstack([m.A[0], np.zeros((4, 2))]) - L @ dm["E2"]
+    Tz = np.vstack([dm["E1"], dm["E2"]])
+    Z = Tz @ Acal @ np.linalg.inv(Tz)
+    np.testing.assert_allclose(Z[:4, :4], m.A[0], atol=1e-12)
+    np.testing.assert_allclose(Z[:4, 4:], -L[:4], atol=1e-12)
+    np.testing.assert_allclose(Z[4:, :4], 0, atol=1e-12)
+    np.testing.assert_allclose(Z[4:, 4:], -(m.C @ L[:4] + L[4:]), atol=1e-12)
+
+
+def _check_certificate(design, A, C, B, Cz, Dv, lam):
+    """Re-check every block matrix by eigenvalues, independently of the module."""
+    n, nv, nz = A[0].shape[0], B[0].shape[1], Cz.shape[0]
+    for r in range(len(A)):
+        assert np.all(np.linalg.eigvalsh(design.P[r]) > 0)
+        for j in range(len(A)):
+            G, H, P = design.G, design.H, design.P
+            M = np.block([
+                [P[j] - G - G.T, G @ A[r] - H[r] @ C, G @ B[r] - H[r] @ Dv, np.zeros((n, nz))],
+                [(G @ A[r] - H[r] @ C).T, -lam ** 2 * P[r], np.zeros((n, nv)), Cz.T],
+                [(G @ B[r] - H[r] @ Dv).T, np.zeros((nv, n)), -design.gamma ** 2 * np.eye(nv),
+                 np.zeros((nv, nz))],
+                [np.zeros((nz, n)), Cz, np.zeros((nz, nv)), -np.eye(nz)]])
+            assert np.max(np.linalg.eigvalsh(0.5 * (M + M.T))) < 0
+        # the certified gain: G^-1 H_r, and every vertex error matrix contracts
+        np.testing.assert_allclose(design.L[r], np.linalg.solve(G, H[r]), atol=1e-9)
+        assert np.max(np.abs(np.linalg.eigvals(A[r] - design.L[r] @ C))) < lam + 1e-9
+
+
+def test_dynamic_fault_observer_gains_are_certified():
+    m = normalized_model()
+    s = ORFTPCSettings(fault_increment=[10.0, 0.001], noise_weight=0.1, decay=1.0)
+    d = design_observer(m, s)
+    assert d.margin > 0 and np.isfinite(d.gamma)
+    from orftpc_cosim.observers import dynamic_fault_matrices
+
+    aug = dynamic_fault_matrices(m)
+    W = np.diag([1.0, 10.0, 0.001])
+    B = [np.hstack([dd @ W, np.zeros((6, 2))]) for dd in aug["D"]]
+    Dv = np.hstack([np.zeros((2, 3)), 0.1 * np.eye(2)])
+    Cz = np.hstack([np.eye(4), np.zeros((4, 2))])
+    _check_certificate(d, aug["A"], aug["C"], B, Cz, Dv, 1.0)
+
+
+def test_decay_rate_bound_is_certified_on_a_small_system():
+    A = [np.array([[0.9, 0.2], [0.0, 0.8]]), np.array([[0.9, 0.3], [0.0, 0.7]])]
+    C = np.array([[1.0, 0.0]])
+    B = [np.eye(2) * 0.1] * 2
+    d = observer_gains(A, C, B, np.eye(2), decay=0.6)
+    _check_certificate(d, A, C, B, np.eye(2), np.zeros((1, 2)), 0.6)
+
+
+def test_descriptor_lmi_infeasible_when_open_loop_not_stable():
+    """method.md 4.2: the descriptor observer's LMI needs a quadratically stable polytope."""
+    A = [np.array([[1.05, 0.0], [0.0, 0.5]])]
+    assert not common_lyapunov_exists(A)
+    m = LPVModel(A=A, B=[np.ones((2, 1))], D=[np.ones((2, 1))], C=np.array([[0.0, 1.0]]),
+                 Ts=0.01, weights=lambda x: np.array([1.0]))
+    with pytest.raises(InfeasibleLMIError, match="descriptor observer LMI.*not quadratically"):
+        design_observer(m, ORFTPCSettings(observer="descriptor"))
+    assert common_lyapunov_exists(normalized_model().A)
+
+
+def test_dynamic_fault_observer_tracks_state_and_fault_with_unknown_input():
+    """Linear model, fault random walk, unknown road: estimates converge (LMI-designed gains)."""
+    m = normalized_model()
+    d = design_observer(m, ORFTPCSettings(fault_increment=[10.0, 0.001]))
+    obs = DynamicFaultObserver(m, d.L)
+    x, f = np.zeros(4), np.array([0.0, 0.0])
+    errs = []
+    for k in range(600):
+        f = f + (np.array([0.05, 0.0]) if k == 100 else 0.0)
+        y = m.C @ x + f
+        xh, fh = obs.estimate(y)
+        errs.append(np.linalg.norm(np.r_[xh - x, fh - f]))
+        rho = m.weights(xh)
+        u = np.array([0.1 * np.sin(0.05 * k)])
+        obs.update(u, y, np.zeros(1), rho)
+        A, B, _ = m.at(rho)  # the plant follows the same scheduling: the model is exact
+        x = A @ x + B @ u
+    assert errs[99] < 1e-9 and errs[-1] < 1e-3 * max(errs)
+
+
+def test_dimension_errors_name_the_argument():
+    m = normalized_model()
+    with pytest.raises(DimensionError, match=r"L\[0\] has the wrong number of rows"):
+        DescriptorObserver(m, [np.zeros((5, 2))])
+    with pytest.raises(DimensionError, match="vertex list is empty"):
+        LPVModel(A=[], B=[], D=[], C=np.eye(1), Ts=0.01, weights=None)

@@ -1,0 +1,43 @@
+"""Scenario validation and the CLIs' handling of user errors."""
+
+import pytest
+
+from orftpc_cosim.cli import main
+from orftpc_cosim.errors import ScenarioError
+from orftpc_cosim.scenario import load_scenario, parse_scenario
+
+
+def test_paper_scenario_parses():
+    scn = load_scenario("examples/paper.toml")
+    assert scn.Ts == 0.01 and scn.sensors == ["x3", "x4"]
+    assert [v.name for v in scn.variants][0] == "passive"
+    assert scn.variants[-1].sensors == ["x3"]
+
+
+def test_unknown_keys_and_wrong_types_are_all_reported():
+    with pytest.raises(ScenarioError) as e:
+        parse_scenario({"simulation": {"Ts": "fast", "stopp": 1.0},
+                        "road": {"kind": "bump", "hight": 0.1},
+                        "variants": [{"name": "a", "controller": "pid"}]})
+    msg = str(e.value)
+    assert "simulation.Ts has the wrong type; expected float, got str" in msg
+    assert "unknown key simulation.stopp" in msg and "unknown key road.hight" in msg
+    assert "controller 'pid' is unknown" in msg
+
+
+def test_cli_user_error_exits_1_without_traceback(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[plant]\nfmu = "missing.fmu"\n[[variants]]\nname = "p"\n'
+                   'controller = "passive"\n')
+    assert main(["run", str(bad), "--out", str(tmp_path / "o"), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "missing.fmu" in err and "does not exist" in err and "Traceback" not in err
+    assert main(["run", str(tmp_path / "nope.toml"), "--out", str(tmp_path / "o")]) == 1
+    bad.write_text("[simulation]\nTs = 0.01\nwhat = 1\n")
+    assert main(["run", str(bad), "--out", str(tmp_path / "o")]) == 1
+    assert "unknown key simulation.what" in capsys.readouterr().err
+
+
+def test_build_fmus_command(tmp_path):
+    assert main(["build-fmus", "--out", str(tmp_path), "--fmu", "QuarterCar"]) == 0
+    assert (tmp_path / "QuarterCar.fmu").stat().st_size > 0
