@@ -15,6 +15,7 @@ from pathlib import Path
 
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
+from fmpy.model_description import ValidationError
 
 from master.component import Component, Port, Value
 from master.errors import ConfigurationError, FMUError
@@ -180,6 +181,9 @@ def load_fmu(name: str, path: str | os.PathLike,
              start_values: Mapping[str, Value] | None = None) -> FMUComponent:
     """Read an FMU and return the component for its FMI version.
 
+    Problems fmpy's validation finds in a readable model description do not stop the load;
+    they are kept in the component's ``validation_problems``.
+
     Raises
     ------
     FMUError
@@ -191,8 +195,13 @@ def load_fmu(name: str, path: str | os.PathLike,
     path = Path(path)
     if not path.is_file():
         raise FMUError(f"FMU file {str(path)!r} for component {name!r} does not exist")
+    problems: list[str] = []
     try:
-        md = read_model_description(str(path), validate=True)
+        try:
+            md = read_model_description(str(path), validate=True)
+        except ValidationError as e:  # readable but not schema-clean: load it, keep the problems
+            problems = list(e.problems)
+            md = read_model_description(str(path), validate=False)
     except Exception as e:  # noqa: BLE001 - fmpy raises several types for a corrupt archive
         raise FMUError(f"FMU file {str(path)!r} for component {name!r} cannot be read: {e}") \
             from None
@@ -210,4 +219,6 @@ def load_fmu(name: str, path: str | os.PathLike,
     else:
         raise FMUError(f"FMU {path.name} for component {name!r} is FMI {md.fmiVersion}; "
                        "expected FMI 2.0 or 3.0 Co-Simulation")
-    return cls(name, path, start_values, model_description=md)
+    component = cls(name, path, start_values, model_description=md)
+    component.validation_problems = problems
+    return component

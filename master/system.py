@@ -127,7 +127,8 @@ class System:
                                 f"connection cannot carry (expected one of "
                                 f"{', '.join(CARRIED_TYPES)})")
             elif st != dt and not (st == "integer" and dt == "real"):
-                problems.append(f"connection {conn} joins a {st} output to a {dt} input")
+                problems.append(f"connection {conn} joins an output of type {st} to an input "
+                                f"of type {dt}")
             else:
                 self.connections.append(conn)
         return problems
