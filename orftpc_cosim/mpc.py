@@ -254,9 +254,7 @@ class RobustMPC:
                     ])
                 cons.append(0.5 * (blk + blk.T) >> 0)
                 if self.lyapunov == "common":
-                    break
-            if self.lyapunov == "common":
-                continue
+                    break  # M_j = X for every j: one block per r
         self.problem = cp.Problem(cp.Minimize(self._g), cons)
         if self.fast:
             self._compile()
