@@ -26,15 +26,12 @@ FMU_SOURCES: dict[str, tuple[str, tuple[str, ...]]] = {
 }
 
 
-def _units_of(script_dir: Path) -> dict[str, str]:
-    """Variable name -> unit, read from the tables of ``quarter_car.py``."""
-    import importlib.util
+def _units() -> dict[str, str]:
+    """Variable name -> unit, from the tables of :mod:`fmu_models.quarter_car`."""
+    from fmu_models import quarter_car as qc
 
-    spec = importlib.util.spec_from_file_location("_qc_tables", script_dir / "quarter_car.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    units = {p[0]: p[2] for p in module.PARAMETERS}
-    for table in (module.STATES, module.OUTPUTS, module.INPUTS):
+    units = {p[0]: p[2] for p in qc.PARAMETERS}
+    for table in (qc.STATES, qc.OUTPUTS, qc.INPUTS):
         units.update({v[0]: v[1] for v in table})
     return units
 
@@ -111,7 +108,7 @@ def build_fmu(name: str, out_dir: str | os.PathLike) -> Path:
             needsExecutionTool=False,
         )
         patched = Path(tmp) / "patched.fmu"
-        units = _units_of(HERE)
+        units = _units()
         with zipfile.ZipFile(built) as src, zipfile.ZipFile(patched, "w",
                                                            zipfile.ZIP_DEFLATED) as dst:
             for item in src.infolist():

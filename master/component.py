@@ -101,8 +101,8 @@ class Component(ABC):
 class PythonSlave(Component):
     """Base for components written in Python.
 
-    Subclasses declare ``input_names`` / ``output_names`` (or fill :attr:`inputs` and
-    :attr:`outputs` in ``__init__``) and implement :meth:`do_step` and :meth:`get_outputs`;
+    Subclasses pass their input and output names to ``__init__`` (or fill :attr:`inputs` and
+    :attr:`outputs` there) and implement :meth:`do_step` and :meth:`get_outputs`;
     ``set_inputs`` stores the values in :attr:`u` by name.
     """
 
