@@ -23,8 +23,10 @@ from orftpc_cosim.observers import (
     descriptor_matrices,
     dynamic_fault_matrices,
 )
+from orftpc_cosim.offline_mpc import OfflineRobustMPC, geometric_states
 
 OBSERVERS = ("descriptor", "dynamic-fault", "true-state")
+MPC_MODES = ("online", "offline")
 
 
 class Passive(PythonSlave):
@@ -111,6 +113,15 @@ class ORFTPCSettings:
     """Normalization ``Sx`` of the state."""
     fast: bool = True
     """Use the compiled fast path of :class:`~orftpc_cosim.mpc.RobustMPC`."""
+    mpc: str = "online"
+    """``"online"`` (method.md 5.2, one LMI solve per sample) or ``"offline"`` (5.3, Wan &
+    Kothare's nested ellipsoids: the real-time mode)."""
+    offline_state: list[float] | None = None
+    """Outermost state of the offline levels [SI units]; required with ``mpc = "offline"``."""
+    offline_levels: int = 20
+    """Number of offline levels."""
+    offline_ratio: float = 0.8
+    """Size ratio of consecutive offline levels, in ``(0, 1)``."""
 
     def problems(self) -> list[str]:
         """Every invalid setting."""
@@ -128,6 +139,18 @@ class ORFTPCSettings:
             out.append(f"controller R = {self.R!r} must be > 0")
         if not 0 < self.decay <= 1:
             out.append(f"controller decay = {self.decay!r} must be in (0, 1]")
+        if self.mpc not in MPC_MODES:
+            out.append(f"controller mpc {self.mpc!r} is unknown; expected one of "
+                       f"{list(MPC_MODES)}")
+        if self.mpc == "offline":
+            n = len(self.state_scale)
+            if self.offline_state is None or len(self.offline_state) != n:
+                out.append(f"controller offline_state must list {n} numbers with mpc = "
+                           f"'offline'; got {self.offline_state!r}")
+            if not self.offline_levels >= 1:
+                out.append(f"controller offline_levels = {self.offline_levels!r} must be >= 1")
+            if not 0 < self.offline_ratio < 1:
+                out.append(f"controller offline_ratio = {self.offline_ratio!r} must be in (0, 1)")
         return out
 
 
@@ -174,11 +197,12 @@ class ORFTPCController(PythonSlave):
     r"""Observer-based robust fault-tolerant predictive controller (the paper's ORFTPC).
 
     Per sample: estimate ``(x_hat, f_hat)`` from ``y_f`` (or take the true state), schedule
-    ``rho`` from the estimated stroke, solve the robust MPC at ``x_hat`` (method.md 5.2),
-    apply ``u = F x_hat``; then advance the observer with ``u``.
+    ``rho`` from the estimated stroke, solve the robust MPC at ``x_hat`` (method.md 5.2, or
+    look up the offline levels of 5.3), apply ``u = F x_hat``; then advance the observer with ``u``.
 
     Inputs ``y_f[1..ny]`` (``x[1..nx]`` for ``true-state``), ``w`` with preview. Outputs ``u``
-    and the diagnostics ``mpc_status`` (0 optimal, 1 skipped, 2 inaccurate, 3 failed: see
+    and the diagnostics ``mpc_status`` (0 optimal, 1 skipped, 2 inaccurate, 3 failed, 4 outside
+    the offline levels: see
     :data:`~orftpc_cosim.mpc.STATUS_CODES`), ``solve_time``, ``gamma`` (0 until the first
     certified solve), ``rho[r]``,
     ``xhat[i]``, ``fhat[j]``.
@@ -222,9 +246,16 @@ class ORFTPCController(PythonSlave):
             cls = DescriptorObserver if settings.observer == "descriptor" else DynamicFaultObserver
             self.observer = cls(self.model, self.design.L, preview=settings.preview)
         n = self.model
-        self.mpc = RobustMPC(list(zip(n.A, n.B, n.D)), settings.Q * np.eye(nx),
-                             settings.R * np.eye(n.nu), 1.0, lyapunov=settings.lyapunov,
-                             disturbance_weight=settings.disturbance_weight, fast=settings.fast)
+        args = (list(zip(n.A, n.B, n.D)), settings.Q * np.eye(nx), settings.R * np.eye(n.nu), 1.0)
+        if settings.mpc == "offline":
+            x1 = np.linalg.solve(n.Sx, np.asarray(settings.offline_state, float))
+            self.mpc = OfflineRobustMPC(
+                *args, geometric_states(x1, settings.offline_levels, settings.offline_ratio),
+                lyapunov=settings.lyapunov, disturbance_weight=settings.disturbance_weight)
+        else:
+            self.mpc = RobustMPC(*args, lyapunov=settings.lyapunov,
+                                 disturbance_weight=settings.disturbance_weight,
+                                 fast=settings.fast)
         self._fresh = False
         self._out = dict.fromkeys(outputs, 0.0)
         self._last = None

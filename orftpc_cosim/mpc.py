@@ -27,13 +27,15 @@ with the disturbance row) and ``|u_i| <= umax_i``. With ``lyapunov="common"``, `
 (Kothare's ``Q``).
 
 Numerics: the LMIs are posed in normalized coordinates ``x_n = Sx^-1 x``, ``u_n = u / umax``
-(``Q`` and ``R`` are converted, so ``gamma`` and ``F`` are those of the original coordinates).
-The problem is built once with the state as a ``cp.Parameter``; the state enters only the
-constant vector of the conic program, which is affine in it, so :meth:`RobustMPC.solve`
-computes that vector with one small product and hands the compiled data straight to Clarabel
-at its default settings and tolerances (chordal decomposition on: it halves the solve time of
-these block-sparse LMIs). ``fast=False`` solves through
-``Problem.solve`` instead (the naive path, for comparison).
+(``Q`` and ``R`` are converted, so ``gamma`` and ``F`` are those of the original coordinates),
+and rescaled to the unit state ``x_n / |x_n|`` (:meth:`RobustMPC.design`), each LMI tightened
+to ``>= strict I``. The problem is built once with the state, the input bound, the
+disturbance scale and the tightening as ``cp.Parameter`` s; they enter only the constant vector
+of the conic program, which is affine in them, so :meth:`RobustMPC.solve` computes that vector
+with one small product and hands the compiled data straight to Clarabel at its default
+settings and tolerances (chordal decomposition on: it halves the solve time of these
+block-sparse LMIs). ``fast=False`` solves through ``Problem.solve`` instead (the naive path,
+for comparison). The offline mode of method.md 5.3 is :mod:`orftpc_cosim.offline_mpc`.
 """
 
 from __future__ import annotations
@@ -49,11 +51,11 @@ from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver
 from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
 from scipy import sparse
 
-from orftpc_cosim.errors import DimensionError
+from orftpc_cosim.errors import DimensionError, InfeasibleLMIError
 from orftpc_cosim.lpv import as_matrix
 
 #: Status codes recorded in traces.
-STATUS_CODES = {"optimal": 0, "skipped": 1, "inaccurate": 2, "failed": 3}
+STATUS_CODES = {"optimal": 0, "skipped": 1, "inaccurate": 2, "failed": 3, "outside": 4}
 
 
 @dataclass
@@ -85,6 +87,31 @@ class MPCSolution:
     solver_time: float = 0.0
     iterations: int = 0
     certified: bool = False
+
+
+@dataclass
+class LMISolution:
+    """A certified solution of the LMIs of the module docstring at one state, in normalized
+    coordinates (``x_n = Sx^-1 x``, ``u_n = u / umax``).
+
+    Attributes
+    ----------
+    gamma : float
+        Cost bound.
+    F : ndarray, shape (nu, nx)
+        Normalized gain ``Y X^-1``.
+    M : list of ndarray
+        ``M_r`` per vertex (one matrix for ``lyapunov="common"``): the set
+        ``{x_n : x_n^T M_r^-1 x_n <= 1 for all r}`` is invariant under ``F`` and ``|F x_n| <= 1``
+        on it.
+    margin : float
+        :meth:`RobustMPC.certificate_margin` at the solution.
+    """
+
+    gamma: float
+    F: np.ndarray
+    M: list
+    margin: float
 
 
 def _psd_sqrt(M: np.ndarray) -> np.ndarray:
@@ -133,6 +160,12 @@ class RobustMPC:
         homogeneous and degenerate at ``x = 0``).
     fast : bool
         Re-solve the compiled Clarabel instance directly (default) or call ``Problem.solve``.
+    strict : float
+        Every LMI of the scaled problem (:meth:`solve`) is posed as ``>= strict I`` and the
+        input bound as ``Z_ii <= (1 - strict) / s^2``: a slightly tighter problem whose
+        solution passes the eigenvalue certificate check. At ``0`` the optimum sits on the
+        boundary of the cones and about a third of Clarabel's solutions miss the certificate
+        by 1e-7 to 1e-5 (relative) at the default tolerances.
     solver_options : dict, optional
         Clarabel settings (attribute name -> value).
 
@@ -145,7 +178,8 @@ class RobustMPC:
 
     def __init__(self, vertices: Sequence, Q, R, umax, lyapunov: str = "parameter-dependent",
                  disturbance_weight: float | None = None, state_scale=None,
-                 min_norm: float = 1e-3, fast: bool = True, solver_options: dict | None = None):
+                 min_norm: float = 1e-3, fast: bool = True, strict: float = 1e-6,
+                 solver_options: dict | None = None):
         if len(vertices) == 0:
             raise DimensionError("vertices is empty; expected at least one (A, B) pair")
         if lyapunov not in ("parameter-dependent", "common"):
@@ -187,7 +221,9 @@ class RobustMPC:
         self.Sx = np.ones(nx) if state_scale is None else np.asarray(state_scale, float)
         if self.Sx.shape != (nx,) or not np.all(self.Sx > 0):
             raise DimensionError(f"state_scale must be {nx} positive numbers")
-        self.min_norm, self.fast = min_norm, fast
+        if not 0 <= strict < 1:
+            raise DimensionError(f"strict = {strict} must be in [0, 1)")
+        self.min_norm, self.fast, self.strict = min_norm, fast, strict
         Sx, Su = np.diag(self.Sx), np.diag(umax)
         Sxi = np.diag(1.0 / self.Sx)
         self._An = [Sxi @ a @ Sx for a in self.A]
@@ -204,8 +240,14 @@ class RobustMPC:
     # ----- problem -------------------------------------------------------------------------
     def _build(self) -> None:
         nx, nu, nr = self.nx, self.nu, len(self.A)
-        self._x = cp.Parameter(nx, name="x")
+        self._x = cp.Parameter(nx, name="d")
         self._x.value = np.ones(nx)
+        self._ubound = cp.Parameter(nonneg=True, name="ubound")
+        self._ubound.value = 1.0
+        self._dscale = cp.Parameter(nonneg=True, name="dscale")
+        self._dscale.value = 1.0
+        self._eps = cp.Parameter(nonneg=True, name="strict")
+        self._eps.value = self.strict
         self._g = cp.Variable(name="gamma")
         self._X = cp.Variable((nx, nx), name="X")
         self._Y = cp.Variable((nu, nx), name="Y")
@@ -220,39 +262,40 @@ class RobustMPC:
             M = [m.expr for m in self._Msym]
             X = self._X
             XX = X + X.T
-        self._Xexpr = X
         xcol = cp.reshape(self._x, (nx, 1), order="F")
-        cons = [self._g >= 0, cp.diag(self._Z.expr) <= 1]
+        eps = self._eps
+        cons = [self._g >= 0, cp.diag(self._Z.expr) <= self._ubound]
         for r in range(nr):
-            cons.append(cp.bmat([[np.ones((1, 1)), xcol.T], [xcol, M[r]]]) >> 0)
-            cons.append(cp.bmat([[self._Z.expr, self._Y], [self._Y.T, XX - M[r]]]) >> 0)
+            cons.append(cp.bmat([[np.ones((1, 1)), xcol.T], [xcol, M[r]]]) >> eps * np.eye(nx + 1))
+            cons.append(cp.bmat([[self._Z.expr, self._Y], [self._Y.T, XX - M[r]]])
+                        >> eps * np.eye(nx + nu))
         g_eye = lambda k: self._g * np.eye(k)  # noqa: E731
         nz_q, nz_r = self._Qh.shape[0], self._Rh.shape[0]
+        Zs = np.zeros
         for r in range(nr):
             AXBY = self._An[r] @ X + self._Bn[r] @ self._Y
             for j in range(nr):
                 if self._Dn:
                     nw = self._Dn[r].shape[1]
-                    Zs = np.zeros
+                    Dr = self._dscale * self._Dn[r]
                     blk = cp.bmat([
                         [XX - M[r], Zs((nx, nw)), AXBY.T, (self._Qh @ X).T, (self._Rh @ self._Y).T],
-                        [Zs((nw, nx)), self.mu_d * np.eye(nw), self._Dn[r].T, Zs((nw, nz_q)),
+                        [Zs((nw, nx)), self.mu_d * np.eye(nw), Dr.T, Zs((nw, nz_q)),
                          Zs((nw, nz_r))],
-                        [AXBY, self._Dn[r], M[j], Zs((nx, nz_q)), Zs((nx, nz_r))],
+                        [AXBY, Dr, M[j], Zs((nx, nz_q)), Zs((nx, nz_r))],
                         [self._Qh @ X, Zs((nz_q, nw)), Zs((nz_q, nx)), g_eye(nz_q),
                          Zs((nz_q, nz_r))],
                         [self._Rh @ self._Y, Zs((nz_r, nw)), Zs((nz_r, nx)), Zs((nz_r, nz_q)),
                          g_eye(nz_r)],
                     ])
                 else:
-                    Zs = np.zeros
                     blk = cp.bmat([
                         [XX - M[r], AXBY.T, (self._Qh @ X).T, (self._Rh @ self._Y).T],
                         [AXBY, M[j], Zs((nx, nz_q)), Zs((nx, nz_r))],
                         [self._Qh @ X, Zs((nz_q, nx)), g_eye(nz_q), Zs((nz_q, nz_r))],
                         [self._Rh @ self._Y, Zs((nz_r, nx)), Zs((nz_r, nz_q)), g_eye(nz_r)],
                     ])
-                cons.append(0.5 * (blk + blk.T) >> 0)
+                cons.append(0.5 * (blk + blk.T) >> eps * np.eye(blk.shape[0]))
                 if self.lyapunov == "common":
                     break  # M_j = X for every j: one block per r
         self.problem = cp.Problem(cp.Minimize(self._g), cons)
@@ -260,12 +303,19 @@ class RobustMPC:
             self._compile()
 
     def _compile(self) -> None:
-        """Compile once; keep ``b(x) = b0 + Bx x`` and the rest of the Clarabel data."""
+        """Compile once; keep ``b = b0 + Bx [d; ubound; dscale]`` (affine in the parameters)
+        and the rest of the Clarabel data."""
         data, _, _ = self.problem.get_problem_data(cp.CLARABEL)
         pp = data[cp.settings.PARAM_PROB]
         nx = self.nx
-        _, _, A0, b0 = pp.apply_parameters({self._x.id: np.zeros(nx)})
-        cols = [pp.apply_parameters({self._x.id: e})[3] - b0 for e in np.eye(nx)]
+
+        def b_of(d, ubound, dscale):
+            return pp.apply_parameters({self._x.id: d, self._ubound.id: np.array(ubound),
+                                        self._dscale.id: np.array(dscale),
+                                        self._eps.id: np.array(self.strict)})
+        _, _, A0, b0 = b_of(np.zeros(nx), 0.0, 0.0)
+        cols = [b_of(e, 0.0, 0.0)[3] - b0 for e in np.eye(nx)]
+        cols += [b_of(np.zeros(nx), 1.0, 0.0)[3] - b0, b_of(np.zeros(nx), 0.0, 1.0)[3] - b0]
         self._b0, self._Bx = b0, np.column_stack(cols)
         self._cols = pp.var_id_to_col
         q = data["c"]
@@ -283,9 +333,10 @@ class RobustMPC:
         size = int(np.prod(shape))
         return vec[c:c + size].reshape(shape, order="F")
 
-    def _solve_fast(self, xn: np.ndarray):
+    def _solve_fast(self, d: np.ndarray, ubound: float, dscale: float):
         P, q, A, cones, settings = self._data
-        sol = clarabel.DefaultSolver(P, q, A, self._b0 + self._Bx @ xn, cones, settings).solve()
+        b = self._b0 + self._Bx @ np.r_[d, ubound, dscale]
+        sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
         status = str(sol.status)
         vec = np.asarray(sol.x)
         g = float(self._value(self._g, vec, (1,))[0])
@@ -299,8 +350,9 @@ class RobustMPC:
         inacc = "AlmostSolved" in status
         return ok, inacc, g, X, Y, Ms, Z, float(sol.solve_time), int(sol.iterations)
 
-    def _solve_naive(self, xn: np.ndarray):
-        self._x.value = xn
+    def _solve_naive(self, d: np.ndarray, ubound: float, dscale: float):
+        self._x.value, self._ubound.value, self._dscale.value = d, ubound, dscale
+        self._eps.value = self.strict
         try:
             self.problem.solve(solver=cp.CLARABEL)
         except cp.SolverError:
@@ -315,69 +367,138 @@ class RobustMPC:
                 self._Y.value, Ms, self._Z.value_of(self._Z.var.value), stats.solve_time or 0.0,
                 stats.num_iters or 0)
 
-    def certificate_margin(self, xn, g, X, Y, Ms, Z) -> float:
-        """Smallest eigenvalue over every LMI at a candidate solution (normalized coordinates),
-        relative to its size; ``>= -1e-7`` passes."""
-        nr = len(self.A)
+    def certificate_margin(self, d, g, X, Y, Ms, Z, ubound: float = 1.0,
+                           dscale: float = 1.0) -> float:
+        """Smallest eigenvalue over every LMI (and ``ubound - Z_ii``) at a candidate solution
+        of the scaled problem (see :meth:`solve`), each relative to its size; ``>= -1e-7``
+        passes."""
+        nr, nx = len(self.A), self.nx
         M = Ms * nr if self.lyapunov == "common" else Ms
         XX = X + X.T
-        worst = min(1.0 - float(np.max(np.diag(Z))), g)
-        def rel(m):  # noqa: E306
+        worst = min((ubound - float(np.max(np.diag(Z)))) / max(1.0, ubound), g)
+
+        def rel(m):
             m = 0.5 * (m + m.T)
             return float(np.min(np.linalg.eigvalsh(m))) / max(1.0, float(np.max(np.abs(m))))
+        nq, nrr = self._Qh.shape[0], self._Rh.shape[0]
+        QX, RY = self._Qh @ X, self._Rh @ Y
         for r in range(nr):
-            worst = min(worst, rel(np.block([[np.ones((1, 1)), xn[None, :]],
-                                             [xn[:, None], M[r]]])))
+            worst = min(worst, rel(np.block([[np.ones((1, 1)), d[None, :]],
+                                             [d[:, None], M[r]]])))
             worst = min(worst, rel(np.block([[Z, Y], [Y.T, XX - M[r]]])))
             AXBY = self._An[r] @ X + self._Bn[r] @ Y
+            Dr = dscale * self._Dn[r] if self._Dn else np.zeros((nx, 0))
+            nw = Dr.shape[1]
             for j in range(nr):
-                nq, nrr = self._Qh.shape[0], self._Rh.shape[0]
-                core = [[XX - M[r], AXBY.T, (self._Qh @ X).T, (self._Rh @ Y).T],
-                        [AXBY, M[j], np.zeros((self.nx, nq)), np.zeros((self.nx, nrr))],
-                        [self._Qh @ X, np.zeros((nq, self.nx)), g * np.eye(nq),
-                         np.zeros((nq, nrr))],
-                        [self._Rh @ Y, np.zeros((nrr, self.nx)), np.zeros((nrr, nq)),
-                         g * np.eye(nrr)]]
-                if self._Dn:
-                    nw = self._Dn[r].shape[1]
-                    blk = np.block(core)
-                    n1 = self.nx
-                    ins = np.zeros((blk.shape[0] + nw, blk.shape[1] + nw))
-                    idx = np.r_[0:n1, n1 + nw:blk.shape[0] + nw]
-                    ins[np.ix_(idx, idx)] = blk
-                    ins[n1:n1 + nw, n1:n1 + nw] = self.mu_d * np.eye(nw)
-                    ins[n1 + nw + 0:n1 + nw + self.nx, n1:n1 + nw] = self._Dn[r]
-                    ins[n1:n1 + nw, n1 + nw:n1 + nw + self.nx] = self._Dn[r].T
-                    worst = min(worst, rel(ins))
-                else:
-                    worst = min(worst, rel(np.block(core)))
+                z = np.zeros
+                blk = np.block([
+                    [XX - M[r], z((nx, nw)), AXBY.T, QX.T, RY.T],
+                    [z((nw, nx)), (self.mu_d or 0.0) * np.eye(nw), Dr.T, z((nw, nq)),
+                     z((nw, nrr))],
+                    [AXBY, Dr, M[j], z((nx, nq)), z((nx, nrr))],
+                    [QX, z((nq, nw)), z((nq, nx)), g * np.eye(nq), z((nq, nrr))],
+                    [RY, z((nrr, nw)), z((nrr, nx)), z((nrr, nq)), g * np.eye(nrr)]])
+                worst = min(worst, rel(blk))
         return worst
+
+    def _scaled(self, x) -> tuple[np.ndarray, float]:
+        xn = np.asarray(x, float).reshape(self.nx) / self.Sx
+        return xn, float(np.linalg.norm(xn))
+
+    def design(self, x, inside: Sequence[np.ndarray] | None = None,
+               strict: float | None = None) -> LMISolution:
+        r"""Solve the LMIs at state ``x`` (original coordinates), optionally with the nesting
+        constraints ``M_r \preceq inside_r`` (Wan & Kothare 2003, normalized coordinates), and
+        return the certified solution. ``strict`` overrides the constructor's tightening for
+        this solve.
+
+        The LMIs are homogeneous of degree one in ``(gamma, X, Y, M_r, Z)`` except for the
+        constant ``1``, the input bound and ``D_r``: with ``s = |x_n|`` and ``d = x_n / s``,
+        the substitution ``(gamma, X, Y, M_r, Z) = s^2 (...)~`` (and the congruences
+        ``diag(1, s)``, ``diag(s, I)``, ``diag(I/s, I, I/s, I, I)``) turns them into the same
+        LMIs at the unit state ``d`` with input bound ``Z~_ii <= 1 / s^2``, ``D_r / s`` and
+        nesting bounds ``inside_r / s^2``. That scaled problem is what Clarabel solves, so
+        the small states of an offline sequence are as well posed as the large ones;
+        ``F = Y~ X~^-1``, ``gamma = s^2 gamma~``, ``M_r = s^2 M~_r``.
+
+        Raises
+        ------
+        InfeasibleLMIError
+            When Clarabel finds no solution, or the certificate (or the nesting) fails the
+            eigenvalue check.
+        """
+        xn, sc = self._scaled(x)
+        if sc == 0:
+            raise InfeasibleLMIError("robust MPC LMI: the state is zero; the problem is "
+                                     "degenerate there (method.md 5.2)")
+        ub, ds = 1.0 / sc**2, 1.0 / sc
+        cons = list(self.problem.constraints)
+        bounds = [np.asarray(b, float) / sc**2 for b in inside or []]
+        for m, bound in zip(self._Msym, bounds):
+            gap = bound - m.expr
+            cons.append(0.5 * (gap + gap.T) >> self._eps * np.eye(self.nx))
+        eps = self.strict if strict is None else strict
+        self._x.value, self._dscale.value, self._eps.value = xn / sc, ds, eps
+        self._ubound.value = (1 - eps) * ub
+        problem = cp.Problem(self.problem.objective, cons)
+        try:
+            problem.solve(solver=cp.CLARABEL, **self.solver_options)
+        except cp.SolverError as exc:
+            raise InfeasibleLMIError(f"robust MPC LMI: the solver failed ({exc}). "
+                                     + self._hint(sc)) from None
+        if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            raise InfeasibleLMIError(f"robust MPC LMI: solver status {problem.status}. "
+                                     + self._hint(sc))
+        Ms = [m.value_of(m.var.value) for m in self._Msym]
+        X = Ms[0] if self.lyapunov == "common" else self._X.value
+        Y, g = self._Y.value, float(self._g.value)
+        margin = self.certificate_margin(xn / sc, g, X, Y, Ms,
+                                         self._Z.value_of(self._Z.var.value), ub, ds)
+        for M, bound in zip(Ms, bounds):
+            margin = min(margin, float(np.min(np.linalg.eigvalsh(bound - M)))
+                         / max(1.0, float(np.max(np.abs(bound)))))
+        if margin < -1e-7:
+            raise InfeasibleLMIError(f"robust MPC LMI: certificate margin {margin:.3g} < -1e-7. "
+                                     + self._hint(sc))
+        return LMISolution(gamma=g * sc**2, F=np.linalg.solve(X.T, Y.T).T,
+                           M=[sc**2 * M for M in Ms], margin=margin)
+
+    def _hint(self, sc: float) -> str:
+        return (f"Likely cause: the state (normalized norm {sc:.3g}) is outside the region "
+                "where |u| <= umax can be certified, or it lies outside the previous "
+                "ellipsoid; start from a smaller state.")
 
     # ----- online -------------------------------------------------------------------------
     def solve(self, x) -> MPCSolution:
         """Solve at state ``x`` (original coordinates) and return the control.
 
-        A failed, inaccurate or uncertified solve keeps the last certified gain and counts
-        the event in :attr:`counts`; it never raises. ``u`` is clipped to ``umax`` as a last
-        guard (the certificate already implies the bound).
+        Solves the scaled problem of :meth:`design` (unit state ``d``), where the tightening
+        ``strict`` means the same for every state (in ``x_n`` itself it would be an absolute
+        margin, large against the ``M_r ~ x_n x_n^T`` of a small state). A failed, inaccurate
+        or uncertified solve keeps the last certified gain and counts the event in
+        :attr:`counts`; it never raises. ``u`` is clipped to ``umax`` as a last guard (the
+        certificate already implies the bound).
         """
         t0 = time.perf_counter()
         x = np.asarray(x, float).reshape(self.nx)
-        xn = x / self.Sx
+        xn, sc = self._scaled(x)
         status, certified, solver_time, iters = "skipped", False, 0.0, 0
-        if np.linalg.norm(xn) >= self.min_norm:
+        if sc >= self.min_norm:
+            args = (xn / sc, (1 - self.strict) / sc**2, 1.0 / sc)
             ok, inacc, g, X, Y, Ms, Z, solver_time, iters = (
-                self._solve_fast(xn) if self.fast else self._solve_naive(xn))
+                self._solve_fast(*args) if self.fast else self._solve_naive(*args))
+            Fn = None
             if (ok or inacc) and X is not None and np.all(np.isfinite(X)):
                 try:
                     Fn = np.linalg.solve(X.T, Y.T).T
                 except np.linalg.LinAlgError:
                     Fn = None
                 certified = (Fn is not None
-                             and self.certificate_margin(xn, g, X, Y, Ms, Z) >= -1e-7)
+                             and self.certificate_margin(xn / sc, g, X, Y, Ms, Z,
+                                                         1.0 / sc**2, 1.0 / sc) >= -1e-7)
             if certified:
                 self.F = np.diag(self.umax) @ Fn @ np.diag(1.0 / self.Sx)
-                self.gamma = g
+                self.gamma = g * sc**2
                 status = "optimal" if ok else "inaccurate"
             else:
                 status = "inaccurate" if inacc else "failed"

@@ -117,6 +117,7 @@ def run_scenario(scn: Scenario, out: Path | None, base: Path, progress=None,
             ctrl = system.components["controller"]
             st = result.trace["controller.solve_time"].to_numpy()
             m.update(mpc_status_counts=ctrl.counts, observer=v.settings.observer,
+                     mpc=v.settings.mpc,
                      solve_time_median_ms=float(np.median(st) * 1e3),
                      solve_time_p95_ms=float(np.percentile(st, 95) * 1e3))
             if ctrl.design is not None:

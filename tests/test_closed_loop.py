@@ -7,7 +7,7 @@ import pytest
 
 from orftpc_cosim.cli import main
 
-VARIANTS = ["passive", "descriptor_road_unknown", "dynamic_fault"]
+VARIANTS = ["passive", "descriptor_road_unknown", "dynamic_fault", "dynamic_fault_offline"]
 
 
 @pytest.fixture(scope="module")
@@ -51,6 +51,19 @@ def test_dynamic_fault_observer_cuts_body_acceleration_by_30_percent(paper_run):
     for key in ("controller.gamma", "controller.rho[1]", "controller.xhat[3]",
                 "controller.fhat[1]", "controller.solve_time"):
         assert key in tr.columns
+
+
+def test_offline_mode_cuts_body_acceleration_by_30_percent_with_the_road_unknown(paper_run):
+    """method.md 5.3, the real-time mode: every sample inside the offline levels."""
+    out, m = paper_run
+    off, passive = m["dynamic_fault_offline"], m["passive"]
+    assert off["mpc"] == "offline" and off["road_known"] is False
+    assert off["body_acc_rms"] <= 0.70 * passive["body_acc_rms"]
+    import pandas as pd
+
+    tr = pd.read_csv(out / "variants" / "dynamic_fault_offline" / "trace.csv")
+    assert tr["controller.u"].abs().max() <= 1500.0 + 1e-9
+    assert set(tr["controller.mpc_status"].unique()) == {0.0}
 
 
 def test_outputs_are_written(paper_run):

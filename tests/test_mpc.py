@@ -24,6 +24,24 @@ def test_single_vertex_without_active_constraint_gives_the_lqr_gain():
         np.testing.assert_allclose(sol.F, -K, rtol=1e-3, atol=1e-5)
 
 
+@pytest.mark.parametrize("size", [1e-3, 1.0, 30.0])
+def test_solution_is_exact_at_every_state_size(size):
+    """The unit-state rescaling of RobustMPC.design is exact: with the input bound inactive the
+    optimum is the LQR cost x' P x (Riccati, independent) at tiny and large states alike."""
+    A = np.array([[1.0, 0.1], [0.0, 1.0]])
+    B = np.array([[0.005], [0.1]])
+    Q, R = np.eye(2), np.array([[0.1]])
+    P = solve_discrete_are(A, B, Q, R)
+    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    x = size * np.array([0.3, -0.2])
+    mpc = RobustMPC([(A, B)], Q, R, umax=1e4, lyapunov="common", min_norm=1e-6)
+    sol = mpc.solve(x)
+    assert sol.certified
+    assert sol.gamma == pytest.approx(x @ P @ x, rel=1e-4)
+    np.testing.assert_allclose(sol.F, -K, rtol=1e-3, atol=1e-5)
+    assert mpc.design(x).gamma == pytest.approx(x @ P @ x, rel=1e-4)
+
+
 def test_kothare_polytopic_example_respects_bound_and_decreases_cost():
     """Kothare et al. (1996) example 1: A = [[1, 0.1], [0, 1 - 0.1 K]], K in [0.1, 10],
     B = [0, 0.0787]', umax = 1. Closed loop under the worst vertex: |u| <= 1 always and the
@@ -74,7 +92,7 @@ def test_zero_state_is_skipped_and_keeps_the_last_gain():
     second = mpc.solve(np.zeros(2))
     assert second.status == "skipped"
     np.testing.assert_array_equal(second.F, first.F)
-    assert mpc.counts == {"optimal": 1, "skipped": 1, "inaccurate": 0, "failed": 0}
+    assert mpc.counts == {"optimal": 1, "skipped": 1, "inaccurate": 0, "failed": 0, "outside": 0}
 
 
 @pytest.mark.parametrize("args, match", [
@@ -85,6 +103,7 @@ def test_zero_state_is_skipped_and_keeps_the_last_gain():
     (dict(Q=-np.eye(2)), "Q is not symmetric positive semidefinite"),
     (dict(R=np.zeros((1, 1))), "R is not symmetric positive definite"),
     (dict(lyapunov="magic"), "lyapunov 'magic' is unknown"),
+    (dict(strict=1.5), "strict"),
 ])
 def test_bad_input_names_the_argument(args, match):
     kw = dict(vertices=[(np.eye(2), np.ones((2, 1)))], Q=np.eye(2), R=np.eye(1), umax=1.0)

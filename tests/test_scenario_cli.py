@@ -11,7 +11,10 @@ def test_paper_scenario_parses():
     scn = load_scenario("examples/paper.toml")
     assert scn.Ts == 0.01 and scn.sensors == ["x3", "x4"]
     assert [v.name for v in scn.variants][0] == "passive"
-    assert scn.variants[-1].sensors == ["x3"]
+    by_name = {v.name: v for v in scn.variants}
+    assert by_name["single_sensor_dynamic_fault"].sensors == ["x3"]
+    off = by_name["dynamic_fault_offline"].settings
+    assert off.mpc == "offline" and off.offline_levels == 20 and len(off.offline_state) == 4
 
 
 def test_unknown_keys_and_wrong_types_are_all_reported():
