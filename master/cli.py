@@ -1,4 +1,5 @@
-"""``cosim``: the generic master's command line (run a system file, compare traces).
+"""``cosim``: the generic master's command line (run a system file or an SSP, export an
+SSP, compare traces).
 
 User errors print one message and exit 1 without a traceback.
 """
@@ -7,22 +8,42 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 from pathlib import Path
 
 from master.errors import MasterError
 
 
 def _run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from master.cosim import run
     from master.systemfile import load_system
 
-    system, settings = load_system(args.system)
-    out = Path(args.out)
-    result = run(system, settings, out_csv=out / "trace.csv", parquet=True)
+    overrides = {k: v for k, v in (("start_time", args.start_time), ("stop_time", args.stop_time),
+                                   ("step", args.step), ("algorithm", args.algorithm))
+                 if v is not None}
+    with tempfile.TemporaryDirectory(prefix="cosim-ssp-") as tmp:
+        if Path(args.system).suffix.lower() in (".ssp", ".ssd"):
+            from master.ssp import load_ssp
+
+            system, settings = load_ssp(args.system, tmp, **overrides)
+        else:
+            system, settings = load_system(args.system)
+            settings = replace(settings, **overrides)
+        out = Path(args.out)
+        result = run(system, settings, out_csv=out / "trace.csv", parquet=True)
     print(f"{len(result.trace)} rows, {settings.algorithm}, order {result.order}; "
           f"trace: {out / 'trace.csv'}")
     for name, t in result.wall_time.items():
         print(f"  {name:<20} {t * 1e3:10.1f} ms")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from master.ssp import export_ssp
+
+    print(f"SSP: {export_ssp(args.system, args.ssp)}")
     return 0
 
 
@@ -43,9 +64,20 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("run", help="run a system TOML file",
                        description="Run a system file; write DIR/trace.csv (and .parquet).")
-    p.add_argument("system", help="system TOML file")
+    p.add_argument("system", help="system TOML file, SSP archive (.ssp) or bare .ssd")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--step", type=float, help="communication step [s] (overrides the file)")
+    p.add_argument("--start-time", type=float, help="start time [s] (overrides the file)")
+    p.add_argument("--stop-time", type=float, help="stop time [s] (overrides the file)")
+    p.add_argument("--algorithm", choices=["jacobi", "gauss-seidel"],
+                   help="master algorithm (overrides the file)")
     p.set_defaults(func=_run)
+    e = sub.add_parser("export", help="export a system TOML file as an SSP archive",
+                       description="Write SYSTEM's FMUs, connections, start values and "
+                                   "experiment as an SSP 1.0 archive.")
+    e.add_argument("system", help="system TOML file (FMU components only)")
+    e.add_argument("--ssp", required=True, metavar="FILE", help="the .ssp to write")
+    e.set_defaults(func=_export)
     c = sub.add_parser("compare", help="compare two traces (cross-check band method)",
                        description="Compare CANDIDATE against REFERENCE signal by signal; exit "
                                    "0 when all pass, 1 when any fails.")

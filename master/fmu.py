@@ -96,7 +96,7 @@ class FMUComponent(Component):
             return call(*args, **kwargs)
         except FMICallException as e:
             at = "" if math.isnan(self._time) else f" at t={self._time:g}"
-            raise FMUError(f"FMU {self.label}: {e}{at}".rstrip(".")) from None
+            raise FMUError(f"FMU {self.label}: {str(e).rstrip('.')}{at}") from None
         except OSError as e:  # a shared library that will not load
             raise FMUError(f"FMU {self.label}: {function} failed: {e}") from None
 

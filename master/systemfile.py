@@ -44,8 +44,9 @@ from master.system import System
 class CSVInput(PythonSlave):
     """Source slave playing a cross-check input CSV (``time`` first, one column per input).
 
-    Real columns are interpolated linearly, integer and boolean columns held (previous value),
-    as fmpy's own input handling does.
+    A CSV cannot say whether ``1`` is a real, an integer or a boolean: each column takes the
+    type of the input it feeds (:meth:`adopt`). Real columns are interpolated linearly,
+    integer and boolean columns held (previous value), as fmpy's own input handling does.
     """
 
     def __init__(self, name: str, path: str | Path):
@@ -62,6 +63,20 @@ class CSVInput(PythonSlave):
             kind = data.dtype[col].kind
             self.outputs[col] = Port(col, "real" if kind == "f" else
                                      "boolean" if kind == "b" else "integer")
+
+    def adopt(self, column: str, port_type: str) -> str | None:
+        """Give ``column`` the type of the input it feeds; a problem message when its values
+        do not fit (integers must be whole, booleans 0 or 1)."""
+        y = np.asarray(self.data[column], float)
+        if port_type == "integer" and not np.all(y == np.round(y)):
+            return f"column {column!r} of {self.name!r} feeds an integer input but has " \
+                   "non-integer values"
+        if port_type == "boolean" and not np.all((y == 0) | (y == 1)):
+            return f"column {column!r} of {self.name!r} feeds a boolean input but has values " \
+                   "other than 0 and 1"
+        if port_type in ("real", "integer", "boolean"):
+            self.outputs[column] = Port(column, port_type)
+        return None
 
     def setup(self, t0: float) -> None:
         """Start the clock."""
@@ -94,6 +109,21 @@ def _python_component(name: str, spec: str, params: dict):
     except (ImportError, AttributeError) as e:
         raise ConfigurationError(f"component {name!r}: cannot load {spec!r}: {e}") from None
     return obj(name, **params)
+
+
+def _type_csv_columns(comps: list, conns: list[tuple[str, str]]) -> list[str]:
+    """Each CSV column adopts the type of the input it is connected to."""
+    by_name = {c.name: c for c in comps}
+    problems = []
+    for src, dst in conns:
+        (sc, _, col), (dc, _, var) = (str(src).partition("."), str(dst).partition("."))
+        csv, target = by_name.get(sc), by_name.get(dc)
+        if isinstance(csv, CSVInput) and col in csv.outputs and target is not None \
+                and var in target.inputs:
+            problem = csv.adopt(col, target.inputs[var].type)
+            if problem:
+                problems.append(problem)
+    return problems
 
 
 def load_system(path: str | Path) -> tuple[System, Settings]:
@@ -145,6 +175,7 @@ def load_system(path: str | Path) -> tuple[System, Settings]:
             problems.append(f"connections[{i}] needs exactly 'from' and 'to'; got {sorted(c)}")
             continue
         conns.append((c["from"], c["to"]))
+    problems += _type_csv_columns(comps, conns)
     if problems:
         for c in comps:
             c.terminate()

@@ -1,0 +1,367 @@
+"""SSP 1.0 (System Structure and Parameterization): import an ``.ssp`` / ``.ssd`` as a runnable
+system, and export a system file with its FMUs as an ``.ssp`` archive.
+
+Reading goes through fmpy's SSD reader (:func:`fmpy.ssp.ssd.read_ssd`, which validates the
+file against the SSP 1.0 schema); nested systems are flattened, a component ``c`` inside
+system ``s`` becoming ``s/c``. Connections are traced through the connectors of subsystems
+to the FMU that drives them. Parameter bindings (inline ``ssv:ParameterSet`` or ``.ssv``
+files, on components or on systems with dotted names) become start values; where several
+bind the same parameter, the outermost one wins (the integrator configures the parts).
+
+SSP 1.0 has no field for the communication step or the master algorithm: they are written
+in, and read from, an annotation of ``DefaultExperiment`` of type :data:`ANNOTATION`
+(``<cosim:Experiment step=... algorithm=... record=.../>``), which other tools ignore.
+An SSD from another tool without it needs the step from the caller (``cosim run --step``).
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import tomllib
+import xml.etree.ElementTree as ET
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from fmpy import read_model_description
+from fmpy.ssp.ssd import Component as SSDComponent
+from fmpy.ssp.ssd import System as SSDSystem
+from fmpy.ssp.ssd import read_ssd
+
+from master.cosim import Settings
+from master.errors import ConfigurationError
+from master.fmu import load_fmu
+from master.system import System
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "cosim": "https://orftpc-cosim.org/ssp/experiment",
+}
+#: Annotation type carrying the master's experiment settings.
+ANNOTATION = "org.orftpc-cosim.experiment"
+#: FMI variable type -> SSP connector / parameter type element.
+SSP_TYPES = {"Real": "Real", "Float64": "Real", "Float32": "Real", "Integer": "Integer",
+             "Int8": "Integer", "Int16": "Integer", "Int32": "Integer", "Int64": "Integer",
+             "UInt8": "Integer", "UInt16": "Integer", "UInt32": "Integer", "UInt64": "Integer",
+             "Enumeration": "Integer", "Boolean": "Boolean", "String": "String"}
+FMU_TYPE = "application/x-fmu-sharedlibrary"
+
+
+@dataclass
+class SSPSystem:
+    """A flattened SSD: FMU components (name -> source path and start values), connections
+    ``("a.y", "b.u")`` and the experiment found in the file."""
+
+    components: dict[str, tuple[Path, dict]]
+    connections: list[tuple[str, str]]
+    experiment: dict
+
+
+def _value(kind: str | None, text: str):
+    if kind == "Real":
+        return float(text)
+    if kind in ("Integer", "Enumeration"):
+        return int(text)
+    if kind == "Boolean":
+        return text.strip().lower() in ("true", "1")
+    return text
+
+
+def _archive(path: Path, tmp: Path) -> Path:
+    """``path`` itself for an ``.ssp``; for a bare ``.ssd``, an archive holding it (as
+    ``SystemStructure.ssd``) and the ``.ssv`` files it references, for fmpy's reader."""
+    if zipfile.is_zipfile(path):
+        return path
+    archive = tmp / "system.ssp"
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as e:
+        raise ConfigurationError(f"SSD file {str(path)!r} is not valid XML: {e}") from None
+    with zipfile.ZipFile(archive, "w") as zf:
+        zf.write(path, "SystemStructure.ssd")
+        for b in root.iter(f"{{{NS['ssd']}}}ParameterBinding"):
+            src = b.get("source")
+            if src and (path.parent / src).is_file():
+                zf.write(path.parent / src, src)
+    return archive
+
+
+def _transformations(archive: Path) -> list[str]:
+    """Connections with a transformation (``ssc:LinearTransformation`` and the mappings),
+    which the master does not apply; read from the XML (fmpy's reader skips them)."""
+    with zipfile.ZipFile(archive) as zf:
+        root = ET.fromstring(zf.read("SystemStructure.ssd"))
+    out = []
+    for c in root.iter(f"{{{NS['ssd']}}}Connection"):
+        kinds = [child.tag.split("}")[-1] for child in c if child.tag.endswith("Transformation")]
+        if kinds:
+            out.append(f"connection {c.get('startElement') or ''}.{c.get('startConnector')} -> "
+                       f"{c.get('endElement') or ''}.{c.get('endConnector')} has a "
+                       f"{kinds[0]}, which the master does not apply")
+    return out
+
+
+def _experiment(archive: Path) -> dict:
+    with zipfile.ZipFile(archive) as zf:
+        root = ET.fromstring(zf.read("SystemStructure.ssd"))
+    exp: dict = {}
+    de = root.find("ssd:DefaultExperiment", NS)
+    if de is None:
+        return exp
+    for key, attr in (("start_time", "startTime"), ("stop_time", "stopTime")):
+        if de.get(attr) is not None:
+            exp[key] = float(de.get(attr))
+    for ann in de.iterfind("ssd:Annotations/ssc:Annotation", NS):
+        node = ann.find("cosim:Experiment", NS)
+        if ann.get("type") == ANNOTATION and node is not None:
+            if node.get("step"):
+                exp["step"] = float(node.get("step"))
+            if node.get("algorithm"):
+                exp["algorithm"] = node.get("algorithm")
+            if node.get("record"):
+                exp["record"] = node.get("record").split()
+    return exp
+
+
+def read_ssp(path: str | Path, extract_to: str | Path) -> SSPSystem:
+    """Read and flatten an ``.ssp`` archive or a bare ``.ssd`` file.
+
+    FMU sources of an archive are extracted to ``extract_to``; those of a bare ``.ssd`` are
+    resolved relative to its folder.
+
+    Raises
+    ------
+    ConfigurationError
+        Listing every problem: a file that is not valid SSP 1.0 (with the schema errors),
+        components that are not FMUs, missing sources, connections with transformations,
+        system inputs that nothing drives.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigurationError(f"SSP file {str(path)!r} does not exist")
+    extract_to = Path(extract_to)
+    archive = _archive(path, extract_to)
+    try:
+        ssd = read_ssd(str(archive))
+    except Exception as e:  # noqa: BLE001 - fmpy raises plain Exception for schema errors
+        raise ConfigurationError(f"{path.name} is not a valid SSP 1.0 system: {e}") from None
+    problems: list[str] = []
+    components: dict[str, tuple[Path, dict]] = {}
+    edges: dict[str, str] = {}  # qualified end connector -> qualified start connector
+    inputs: list[tuple[str, str]] = []  # (component name, connector) of FMU inputs
+    system_connectors: set[str] = set()
+    bindings: list[tuple[str, dict]] = []  # (element path prefix, {name: value})
+
+    def qualified(prefix: str, element: str | None, connector: str) -> str:
+        return ".".join(p for p in (prefix, element, connector) if p)
+
+    def walk(system: SSDSystem, prefix: str) -> None:
+        for c in system.connectors:
+            system_connectors.add(qualified(prefix, None, c.name))
+        bindings.extend((prefix, v) for v in _binding_values(system, problems))
+        for conn in system.connections:
+            edges[qualified(prefix, conn.endElement, conn.endConnector)] = qualified(
+                prefix, conn.startElement, conn.startConnector)
+        for el in system.elements:
+            path_ = qualified(prefix, None, el.name)
+            if isinstance(el, SSDSystem):
+                walk(el, path_)
+            elif isinstance(el, SSDComponent):
+                name = path_.replace(".", "/")
+                if (el.type or FMU_TYPE) != FMU_TYPE:
+                    problems.append(f"component {name!r} has type {el.type!r}; only FMUs "
+                                    f"({FMU_TYPE}) can be run")
+                    continue
+                src = (extract_to if archive is path else path.parent) / el.source
+                if not src.is_file():
+                    problems.append(f"component {name!r}: source {el.source!r} not found")
+                    continue
+                start: dict = {}
+                for values in _binding_values(el, problems):
+                    start.update(values)
+                components[name] = (src, start)
+                inputs.extend((name, c.name) for c in el.connectors if c.kind == "input")
+            else:
+                problems.append(f"element {path_!r} ({type(el).__name__}) is not supported")
+
+    if zipfile.is_zipfile(archive) and archive is path:
+        with zipfile.ZipFile(archive) as zf:
+            zf.extractall(extract_to)
+    walk(ssd.system, "")
+    problems += _transformations(archive)
+    # system-level bindings name variables by their dotted path below the system
+    for prefix, values in reversed(bindings):  # inner systems first: the outer binding wins
+        below = {n: n.replace("/", ".")[len(prefix) + 1 if prefix else 0:] for n in components
+                 if not prefix or n.startswith(prefix.replace(".", "/") + "/")}
+        for full, value in values.items():
+            owners = [n for n, rel in below.items() if full.startswith(rel + ".")]
+            if not owners:
+                problems.append(f"parameter {full!r} bound in system {prefix or ssd.system.name!r}"
+                                " names no component")
+                continue
+            owner = max(owners, key=len)  # variable names may contain dots themselves
+            components[owner][1][full[len(below[owner]) + 1:]] = value
+    connections = []
+    for comp, conn in inputs:
+        end = f"{comp.replace('/', '.')}.{conn}"
+        start, seen = edges.get(end), {end}
+        while start in system_connectors and start not in seen:
+            seen.add(start)
+            start = edges.get(start, start)
+        if start is None:
+            continue  # unconnected: the FMU's start value
+        if start in system_connectors:
+            problems.append(f"input {comp}.{conn} is driven by the system connector {start!r}, "
+                            "which nothing feeds")
+            continue
+        element, _, var = start.rpartition(".")
+        connections.append((f"{element.replace('.', '/')}.{var}", f"{comp}.{conn}"))
+    if problems:
+        raise ConfigurationError(problems)
+    return SSPSystem(components, connections, _experiment(archive))
+
+
+def _binding_values(element, problems: list[str]) -> list[dict]:
+    out = []
+    for b in element.parameterBindings:
+        if b.type not in (None, "application/x-ssp-parameter-set"):
+            problems.append(f"parameter binding of {element.name!r} has type {b.type!r}; "
+                            "only parameter sets are supported")
+            continue
+        prefix = b.prefix or ""
+        for ps in b.parameterValues:
+            out.append({p.name[len(prefix):] if p.name.startswith(prefix) else p.name:
+                        _value(p.type, p.value) for p in ps.parameters})
+    return out
+
+
+def load_ssp(path: str | Path, extract_to: str | Path, **overrides) -> tuple[System, Settings]:
+    """A validated :class:`System` and its :class:`Settings` from an SSP file.
+
+    ``overrides`` (``start_time``, ``stop_time``, ``step``, ``algorithm``, ``record``; ``None``
+    values ignored) take precedence over the file's ``DefaultExperiment`` and annotation.
+
+    Raises
+    ------
+    ConfigurationError
+        As :func:`read_ssp`, and when no communication step is known.
+    """
+    ssp = read_ssp(path, extract_to)
+    exp = {**ssp.experiment, **{k: v for k, v in overrides.items() if v is not None}}
+    if "step" not in exp:
+        raise ConfigurationError(f"{Path(path).name} gives no communication step (SSP 1.0 has "
+                                 "no field for it); pass one (cosim run --step)")
+    comps, problems = [], []
+    for name, (src, start) in ssp.components.items():
+        try:
+            comps.append(load_fmu(name, src, start))
+        except ConfigurationError as e:
+            problems += e.problems
+        except Exception as e:  # noqa: BLE001 - FMUError
+            problems.append(str(e))
+    if problems:
+        for c in comps:
+            c.terminate()
+        raise ConfigurationError(problems)
+    system = System(comps, ssp.connections)
+    settings = Settings(stop_time=float(exp.get("stop_time", 1.0)), step=float(exp["step"]),
+                        start_time=float(exp.get("start_time", 0.0)),
+                        algorithm=str(exp.get("algorithm", "jacobi")),
+                        record=exp.get("record"))
+    return system, settings
+
+
+def export_ssp(system_file: str | Path, out: str | Path) -> Path:
+    """Write the system file's FMUs, connections, start values and experiment as an SSP 1.0
+    archive (``SystemStructure.ssd`` + ``resources/*.fmu``) that other SSP tools can load.
+
+    Raises
+    ------
+    ConfigurationError
+        For a component that is not an FMU (a Python slave or a CSV input has no SSP form),
+        a missing FMU or a connection that names no component.
+    """
+    system_file, out = Path(system_file), Path(out)
+    try:
+        data = tomllib.loads(system_file.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise ConfigurationError(f"system file {str(system_file)!r}: {e}") from None
+    comps = data.get("components", {})
+    problems = [f"component {n!r} is not an FMU ({', '.join(k for k in s if k != 'parameters')})"
+                f"; only FMUs can be exported to SSP" for n, s in comps.items() if "fmu" not in s]
+    for n, s in comps.items():
+        if "fmu" in s and not (system_file.parent / s["fmu"]).is_file():
+            problems.append(f"component {n!r}: FMU {s['fmu']!r} not found")
+    if problems:
+        raise ConfigurationError(problems)
+    ET.register_namespace("ssd", NS["ssd"])
+    ET.register_namespace("ssc", NS["ssc"])
+    ET.register_namespace("ssv", NS["ssv"])
+    ET.register_namespace("cosim", NS["cosim"])
+    q = lambda ns, tag: f"{{{NS[ns]}}}{tag}"  # noqa: E731
+    root = ET.Element(q("ssd", "SystemStructureDescription"),
+                      {"version": "1.0", "name": system_file.stem})
+    system = ET.SubElement(root, q("ssd", "System"), {"name": system_file.stem})
+    elements = ET.SubElement(system, q("ssd", "Elements"))
+    sources: dict[Path, str] = {}
+    for name, spec in comps.items():
+        fmu = (system_file.parent / spec["fmu"]).resolve()
+        src = sources.setdefault(fmu, f"resources/{fmu.stem}-{len(sources)}.fmu")
+        md = read_model_description(str(fmu), validate=False)
+        comp = ET.SubElement(elements, q("ssd", "Component"),
+                             {"name": name, "type": FMU_TYPE, "source": src})
+        conns = ET.SubElement(comp, q("ssd", "Connectors"))
+        for v in md.modelVariables:
+            kind = v.causality if v.causality in ("input", "output", "parameter") else None
+            if kind and v.type in SSP_TYPES and not getattr(v, "dimensions", None):
+                c = ET.SubElement(conns, q("ssd", "Connector"), {"name": v.name, "kind": kind})
+                ET.SubElement(c, q("ssc", SSP_TYPES[v.type]))
+        params = spec.get("parameters", {})
+        if params:
+            types = {v.name: SSP_TYPES.get(v.type, "Real") for v in md.modelVariables}
+            bindings = ET.SubElement(comp, q("ssd", "ParameterBindings"))
+            pv = ET.SubElement(ET.SubElement(bindings, q("ssd", "ParameterBinding")),
+                               q("ssd", "ParameterValues"))
+            pset = ET.SubElement(pv, q("ssv", "ParameterSet"),
+                                 {"version": "1.0", "name": f"{name}-parameters"})
+            plist = ET.SubElement(pset, q("ssv", "Parameters"))
+            for pname, value in params.items():
+                kind = types.get(pname, "Real")
+                text = (("true" if value else "false") if kind == "Boolean" else repr(value)
+                        if kind in ("Real", "Integer") else str(value))
+                p = ET.SubElement(plist, q("ssv", "Parameter"), {"name": pname})
+                ET.SubElement(p, q("ssv", kind), {"value": text})
+    connections = ET.SubElement(system, q("ssd", "Connections"))
+    for i, c in enumerate(data.get("connections", [])):
+        try:
+            (se, sc), (ee, ec) = (str(c[k]).split(".", 1) for k in ("from", "to"))
+        except (KeyError, ValueError):
+            raise ConfigurationError(f"connections[{i}] needs 'from' and 'to' as "
+                                     "'component.variable'") from None
+        ET.SubElement(connections, q("ssd", "Connection"), {
+            "startElement": se, "startConnector": sc, "endElement": ee, "endConnector": ec})
+    exp = data.get("experiment", {})
+    de = ET.SubElement(root, q("ssd", "DefaultExperiment"), {
+        "startTime": repr(float(exp.get("start_time", 0.0))),
+        "stopTime": repr(float(exp.get("stop_time", 1.0)))})
+    ann = ET.SubElement(ET.SubElement(de, q("ssd", "Annotations")), q("ssc", "Annotation"),
+                        {"type": ANNOTATION})
+    attrs = {"step": repr(float(exp.get("step", 0.01))),
+             "algorithm": str(exp.get("algorithm", "jacobi"))}
+    if exp.get("record"):
+        attrs["record"] = " ".join(exp["record"])
+    ET.SubElement(ann, q("cosim", "Experiment"), attrs)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        ssd = Path(tmp) / "SystemStructure.ssd"
+        ET.ElementTree(root).write(ssd, xml_declaration=True, encoding="UTF-8")
+        staged = Path(tmp) / out.name
+        with zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.write(ssd, "SystemStructure.ssd")
+            for fmu, src in sources.items():
+                zf.write(fmu, src)
+        shutil.move(staged, out)
+    return out

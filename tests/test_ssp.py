@@ -1,0 +1,197 @@
+"""SSP 1.0 export and import against fmpy's SSP reader and simulator, and closed forms."""
+
+import shutil
+import zipfile
+
+import numpy as np
+import pandas as pd
+import pytest
+from fmpy.ssp.simulation import simulate_ssp
+from fmpy.ssp.ssd import read_ssd
+
+from master.cli import main as cosim
+
+H, N = 0.1, 10
+T = np.round(np.arange(N + 1) * H, 12)
+
+CHAIN = f"""
+[experiment]
+stop_time = 1.0
+step = {H}
+algorithm = "gauss-seidel"
+[components.clk]
+fmu = "Clock.fmu"
+{{params_clk}}
+[components.integ]
+fmu = "Integrator.fmu"
+{{params_integ}}
+[[connections]]
+from = "clk.y"
+to = "integ.u"
+[[connections]]
+from = "clk.n"
+to = "integ.m"
+"""
+
+
+def chain(tmp_path, small_fmus, params=True):
+    for name in ("Clock", "Integrator"):
+        shutil.copy(small_fmus[name], tmp_path / f"{name}.fmu")
+    text = CHAIN.format(
+        params_clk="parameters = { rate = 2.0 }" if params else "",
+        params_integ="parameters = { k = 3.0 }" if params else "")
+    (tmp_path / "system.toml").write_text(text)
+    return tmp_path / "system.toml"
+
+
+def test_export_is_valid_ssp_and_runs_back_to_the_same_trace(tmp_path, small_fmus):
+    system = chain(tmp_path, small_fmus)
+    ssp = tmp_path / "chain.ssp"
+    assert cosim(["export", str(system), "--ssp", str(ssp)]) == 0
+    ssd = read_ssd(str(ssp))  # fmpy validates against the SSP 1.0 schema
+    comps = {c.name: c for c in ssd.system.elements}
+    assert set(comps) == {"clk", "integ"}
+    assert {c.name: c.kind for c in comps["integ"].connectors}["u"] == "input"
+    (rate,) = comps["clk"].parameterBindings[0].parameterValues[0].parameters
+    assert rate.name == "rate" and float(rate.value) == 2.0
+    with zipfile.ZipFile(ssp) as zf:
+        assert {c.source for c in comps.values()} <= set(zf.namelist())
+    assert cosim(["run", str(system), "--out", str(tmp_path / "toml")]) == 0
+    assert cosim(["run", str(ssp), "--out", str(tmp_path / "ssp")]) == 0
+    a = pd.read_csv(tmp_path / "toml" / "trace.csv")
+    b = pd.read_csv(tmp_path / "ssp" / "trace.csv")
+    pd.testing.assert_frame_equal(a, b)
+    # and the numbers: Gauss-Seidel, clock first, so u_k = y(t_k+1) = rate t_k+1
+    x = np.r_[0.0, np.cumsum(3.0 * 2.0 * T[1:] * H)]
+    np.testing.assert_allclose(b["integ.x"], x, rtol=1e-12)
+
+
+def test_fmpy_simulates_the_exported_ssp_as_the_master_does(tmp_path, small_fmus):
+    """fmpy's simulate_ssp steps every FMU, then passes values (Jacobi), and labels the values
+    after the step t_k -> t_k+1 with t_k: its row k is the master's row k + 1."""
+    system = chain(tmp_path, small_fmus, params=False)
+    text = system.read_text().replace('algorithm = "gauss-seidel"', 'algorithm = "jacobi"')
+    system.write_text(text)
+    ssp = tmp_path / "chain.ssp"
+    assert cosim(["export", str(system), "--ssp", str(ssp)]) == 0
+    assert cosim(["run", str(ssp), "--out", str(tmp_path / "ours")]) == 0
+    ours = pd.read_csv(tmp_path / "ours" / "trace.csv")
+    theirs = simulate_ssp(str(ssp), stop_time=1.0, step_size=H)
+    n = min(len(theirs), len(ours) - 1)
+    assert n >= N - 1
+    np.testing.assert_allclose(theirs["integ.x"][:n], ours["integ.x"][1:n + 1], rtol=1e-12)
+    np.testing.assert_allclose(theirs["clk.y"][:n], ours["clk.y"][1:n + 1], rtol=1e-12)
+
+
+NESTED_SSD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription version="1.0" name="nested"
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">
+  <ssd:System name="top">
+    <ssd:ParameterBindings>
+      <ssd:ParameterBinding>
+        <ssd:ParameterValues>
+          <ssv:ParameterSet version="1.0" name="top">
+            <ssv:Parameters>
+              <ssv:Parameter name="clk.rate"><ssv:Real value="2.0"/></ssv:Parameter>
+              <ssv:Parameter name="sub.integ.k"><ssv:Real value="3.0"/></ssv:Parameter>
+            </ssv:Parameters>
+          </ssv:ParameterSet>
+        </ssd:ParameterValues>
+      </ssd:ParameterBinding>
+    </ssd:ParameterBindings>
+    <ssd:Elements>
+      <ssd:Component name="clk" source="fmus/Clock.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="y" kind="output"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+      </ssd:Component>
+      <ssd:System name="sub">
+        <ssd:Connectors>
+          <ssd:Connector name="in" kind="input"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="out" kind="output"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding source="sub.ssv"/>
+        </ssd:ParameterBindings>
+        <ssd:Elements>
+          <ssd:Component name="integ" source="fmus/Integrator.fmu">
+            <ssd:Connectors>
+              <ssd:Connector name="u" kind="input"><ssc:Real/></ssd:Connector>
+              <ssd:Connector name="x" kind="output"><ssc:Real/></ssd:Connector>
+            </ssd:Connectors>
+          </ssd:Component>
+        </ssd:Elements>
+        <ssd:Connections>
+          <ssd:Connection startConnector="in" endElement="integ" endConnector="u"/>
+          <ssd:Connection startElement="integ" startConnector="x" endConnector="out"/>
+        </ssd:Connections>
+      </ssd:System>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="clk" startConnector="y" endElement="sub"
+                      endConnector="in"/>
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0.0" stopTime="1.0"/>
+</ssd:SystemStructureDescription>
+"""
+
+SUB_SSV = """<?xml version="1.0" encoding="UTF-8"?>
+<ssv:ParameterSet version="1.0" name="sub"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">
+  <ssv:Parameters>
+    <ssv:Parameter name="integ.k"><ssv:Real value="5.0"/></ssv:Parameter>
+  </ssv:Parameters>
+</ssv:ParameterSet>
+"""
+
+
+def test_bare_ssd_with_a_nested_system_and_parameter_files(tmp_path, small_fmus, capsys):
+    """A hand-written SSD (not made by export): the subsystem's connector is traced to the
+    clock, the .ssv beside the .ssd is read, and the outer binding (k = 3) wins over the
+    subsystem's (k = 5)."""
+    (tmp_path / "fmus").mkdir()
+    for name in ("Clock", "Integrator"):
+        shutil.copy(small_fmus[name], tmp_path / "fmus" / f"{name}.fmu")
+    (tmp_path / "nested.ssd").write_text(NESTED_SSD)
+    (tmp_path / "sub.ssv").write_text(SUB_SSV)
+    assert cosim(["run", str(tmp_path / "nested.ssd"), "--out", str(tmp_path / "out")]) == 1
+    assert "--step" in capsys.readouterr().err  # SSP 1.0 carries no communication step
+    assert cosim(["run", str(tmp_path / "nested.ssd"), "--out", str(tmp_path / "out"),
+                  "--step", str(H)]) == 0
+    tr = pd.read_csv(tmp_path / "out" / "trace.csv")
+    np.testing.assert_allclose(tr["clk.y"], 2.0 * T, rtol=1e-12)
+    x = np.r_[0.0, np.cumsum(3.0 * 2.0 * T[:-1] * H)]  # Jacobi
+    np.testing.assert_allclose(tr["sub/integ.x"], x, rtol=1e-12)
+
+
+def test_export_refuses_components_that_are_not_fmus(tmp_path, small_fmus, capsys):
+    shutil.copy(small_fmus["Clock"], tmp_path / "Clock.fmu")
+    (tmp_path / "s.toml").write_text('[components.clk]\nfmu = "Clock.fmu"\n'
+                                     '[components.ctrl]\npython = "mypkg:Ctrl"\n')
+    assert cosim(["export", str(tmp_path / "s.toml"), "--ssp", str(tmp_path / "s.ssp")]) == 1
+    err = capsys.readouterr().err
+    assert "'ctrl'" in err and "only FMUs" in err and "Traceback" not in err
+    assert not (tmp_path / "s.ssp").exists()
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda t: t.replace(' endConnector="in"/>', "/>"), "not a valid SSP 1.0"),
+    (lambda t: t.replace('endConnector="in"/>', 'endConnector="in">'
+                         '<ssc:LinearTransformation factor="2"/></ssd:Connection>'),
+     "LinearTransformation, which the master does not apply"),
+    (lambda t: t.replace("fmus/Clock.fmu", "fmus/Missing.fmu"), "Missing.fmu"),
+    (lambda t: t.replace('name="clk.rate"', 'name="nobody.rate"'), "names no component"),
+])
+def test_bad_ssd_is_reported(tmp_path, small_fmus, capsys, edit, message):
+    (tmp_path / "fmus").mkdir()
+    for name in ("Clock", "Integrator"):
+        shutil.copy(small_fmus[name], tmp_path / "fmus" / f"{name}.fmu")
+    (tmp_path / "bad.ssd").write_text(edit(NESTED_SSD))
+    (tmp_path / "sub.ssv").write_text(SUB_SSV)
+    assert cosim(["run", str(tmp_path / "bad.ssd"), "--out", str(tmp_path / "out"),
+                  "--step", "0.1"]) == 1
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
