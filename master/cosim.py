@@ -223,7 +223,9 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
         meta = {"algorithm": settings.algorithm, "order": order, "step": h,
                 "start_time": t0, "stop_time": settings.stop_time,
                 "completed": failure is None, "error": error, "rows": len(writer.rows),
-                "wall_time_s": timed.total}
+                "wall_time_s": timed.total,
+                "components": {n: str(getattr(c, "path", type(c).__name__))
+                               for n, c in comps.items()}}
         writer.close(meta)
     result = Result(writer.frame(), settings.algorithm, order, timed.total, error)
     result.trace.attrs.update(algorithm=settings.algorithm, order=order)

@@ -220,19 +220,25 @@ def test_a_communication_step_the_fmu_rejects(small_fmus):
     np.testing.assert_allclose(res.trace["f.y"], [0, 0.05, 0.1, 0.15, 0.2], atol=1e-15)
 
 
-def test_model_exchange_only_fmu_is_refused(tmp_path, small_fmus):
-    """The Clock FMU with its CoSimulation element turned into ModelExchange."""
-    src, dst = small_fmus["Clock"], tmp_path / "ClockME.fmu"
+@pytest.mark.parametrize("fmu, kind", [("Clock", "ModelExchange"),
+                                       ("Array3", "ScheduledExecution")])
+def test_fmu_without_co_simulation_is_refused(tmp_path, small_fmus, fmu, kind):
+    """A built FMU with its CoSimulation element turned into Model Exchange (FMI 2) or
+    Scheduled Execution (FMI 3)."""
+    if fmu not in small_fmus:
+        pytest.skip("pythonfmu3 is not installed")
+    src, dst = small_fmus[fmu], tmp_path / f"{fmu}{kind}.fmu"
     with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
         for item in zin.infolist():
             data = zin.read(item.filename)
             if item.filename == "modelDescription.xml":
                 text = data.decode()
                 start = text.index("<CoSimulation")
-                end = text.index(">", text.index("</CoSimulation>")
-                                 if "</CoSimulation>" in text else start) + 1
-                text = text[:start] + '<ModelExchange modelIdentifier="Clock"/>' + text[end:]
+                close = text.find("</CoSimulation>")
+                end = close + len("</CoSimulation>") if close >= 0 else text.index(">", start) + 1
+                text = text[:start] + f'<{kind} modelIdentifier="{fmu}"/>' + text[end:]
                 data = text.encode()
             zout.writestr(item, data)
-    with pytest.raises(FMUError, match="no Co-Simulation interface.*Model Exchange"):
-        load_fmu("me", dst)
+    label = {"ModelExchange": "Model Exchange", "ScheduledExecution": "Scheduled Execution"}
+    with pytest.raises(FMUError, match=f"no Co-Simulation interface.*{label[kind]}"):
+        load_fmu("x", dst)

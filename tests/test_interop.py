@@ -78,3 +78,20 @@ def test_port_mapping_to_a_missing_variable_is_named(tmp_path, quarter_car_fmu):
 
     with pytest.raises(ConfigurationError, match="variable 'F_act' of component 'plant'"):
         run_scenario(scn, None, tmp_path)
+
+
+def test_linear_plant_example_runs_the_controller_unchanged(tmp_path):
+    """examples/linear_plant.toml: the same ORFTPC settings against the linear plant FMU."""
+    import json
+
+    from orftpc_cosim.cli import main as orftpc
+
+    out = tmp_path / "linear"
+    assert orftpc(["run", "examples/linear_plant.toml", "--out", str(out), "--quiet",
+                   "--no-figures", "--variant", "passive", "--variant",
+                   "dynamic_fault_offline"]) == 0
+    m = json.loads((out / "metrics.json").read_text())["variants"]
+    assert m["dynamic_fault_offline"]["body_acc_rms"] <= 0.7 * m["passive"]["body_acc_rms"]
+    assert m["dynamic_fault_offline"]["u_max"] <= 1500.0 + 1e-9
+    meta = json.loads((out / "variants" / "passive" / "trace.meta.json").read_text())
+    assert "LinearQuarterCar" in json.dumps(meta)
