@@ -1,5 +1,6 @@
 """RobustMPC (method.md 5.2) against independent computations, and its bad-input errors."""
 
+import cvxpy as cp
 import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
@@ -42,6 +43,10 @@ def test_solution_is_exact_at_every_state_size(size):
     assert mpc.design(x).gamma == pytest.approx(x @ P @ x, rel=1e-4)
 
 
+KOTHARE = [(np.array([[1, 0.1], [0, 1 - 0.1 * k]]), np.array([[0.0], [0.0787]]))
+           for k in (0.1, 10.0)]
+
+
 def test_kothare_polytopic_example_respects_bound_and_decreases_cost():
     """Kothare et al. (1996) example 1: A = [[1, 0.1], [0, 1 - 0.1 K]], K in [0.1, 10],
     B = [0, 0.0787]', umax = 1. Closed loop under the worst vertex: |u| <= 1 always and the
@@ -64,6 +69,46 @@ def test_kothare_polytopic_example_respects_bound_and_decreases_cost():
         assert len(gammas) > 10
         assert all(g2 <= g1 * (1 + 1e-4) for g1, g2 in zip(gammas, gammas[1:]))
         assert np.linalg.norm(x) < 0.05
+
+
+@pytest.mark.parametrize("lyap", ["common", "parameter-dependent"])
+def test_disturbance_row_certifies_the_dissipation_inequality(lyap):
+    """With the mu_d row, V = gamma x' M(theta)^-1 x satisfies, for every vertex pair, x and w:
+    V+(x+) - V(x) <= -(x' Q x + u' R u) + gamma mu_d |w|^2 with x+ = (A + B F) x + D w
+    (Schur complement of the LMI); checked on random samples, and gamma is no smaller than
+    without the row. The state is small (s = 0.05), so the D / s rescaling is exercised."""
+    mu = 0.5
+    verts = [(A, B, np.array([[0.0], [0.1]])) for A, B in KOTHARE]
+    Q, R = np.eye(2), np.array([[2e-5]])
+    x = np.array([0.05, 0.0])
+    sol = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap, disturbance_weight=mu).design(x)
+    plain = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap).design(x)
+    assert sol.gamma >= plain.gamma * (1 - 1e-6)
+    if lyap == "common":  # the same LMI built plainly at x itself (no rescaling) agrees
+        g, X, Y = cp.Variable(), cp.Variable((2, 2), symmetric=True), cp.Variable((1, 2))
+        cons = [cp.bmat([[np.ones((1, 1)), x[None, :]], [x[:, None], X]]) >> 0,
+                cp.bmat([[np.ones((1, 1)), Y], [Y.T, X]]) >> 0]
+        for A, B, D in verts:
+            z = np.zeros
+            blk = cp.bmat([[X, z((2, 1)), (A @ X + B @ Y).T, X, (np.sqrt(R) @ Y).T],
+                           [z((1, 2)), mu * np.eye(1), D.T, z((1, 2)), z((1, 1))],
+                           [A @ X + B @ Y, D, X, z((2, 2)), z((2, 1))],
+                           [X, z((2, 1)), z((2, 2)), g * np.eye(2), z((2, 1))],
+                           [np.sqrt(R) @ Y, z((1, 1)), z((1, 2)), z((1, 2)), g * np.eye(1)]])
+            cons.append(0.5 * (blk + blk.T) >> 0)
+        cp.Problem(cp.Minimize(g), cons).solve(solver=cp.CLARABEL)
+        assert sol.gamma == pytest.approx(g.value, rel=1e-3)
+    M = sol.M * 2 if lyap == "common" else sol.M
+    P = [sol.gamma * np.linalg.inv(m) for m in M]
+    rng = np.random.default_rng(3)
+    xs, ws = rng.standard_normal((2, 500)), rng.standard_normal((1, 500))
+    for r, (A, B, D) in enumerate(verts):
+        xp = (A + B @ sol.F) @ xs + D @ ws
+        stage = np.sum(xs * ((Q + sol.F.T @ R @ sol.F) @ xs), axis=0)
+        for j in range(2):
+            dV = np.sum(xp * (P[j] @ xp), axis=0) - np.sum(xs * (P[r] @ xs), axis=0)
+            slack = -stage + sol.gamma * mu * np.sum(ws ** 2, axis=0) - dV
+            assert np.min(slack) >= -1e-6 * sol.gamma
 
 
 def test_parameter_dependent_is_no_worse_than_common():
