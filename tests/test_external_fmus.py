@@ -242,3 +242,20 @@ def test_fmu_without_co_simulation_is_refused(tmp_path, small_fmus, fmu, kind):
     label = {"ModelExchange": "Model Exchange", "ScheduledExecution": "Scheduled Execution"}
     with pytest.raises(FMUError, match=f"no Co-Simulation interface.*{label[kind]}"):
         load_fmu("x", dst)
+
+
+def test_command_line_overrides_the_experiment(tmp_path, small_fmus):
+    system = write_system(tmp_path, {"Clock": small_fmus["Clock"]}, f"""
+[experiment]
+stop_time = 1.0
+step = {H}
+[components.clk]
+fmu = "Clock.fmu"
+""")
+    assert cosim(["run", str(system), "--out", str(tmp_path / "out"), "--stop-time", "0.5",
+                  "--step", "0.05", "--algorithm", "gauss-seidel"]) == 0
+    tr = pd.read_csv(tmp_path / "out" / "trace.csv")
+    np.testing.assert_allclose(tr["time"], np.arange(11) * 0.05, atol=1e-12)
+    np.testing.assert_allclose(tr["clk.y"], tr["time"], atol=1e-12)
+    meta = json.loads((tmp_path / "out" / "trace.meta.json").read_text())
+    assert meta["algorithm"] == "gauss-seidel" and meta["step"] == 0.05
