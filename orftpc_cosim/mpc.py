@@ -164,8 +164,10 @@ class RobustMPC:
         Every LMI of the scaled problem (:meth:`solve`) is posed as ``>= strict I`` and the
         input bound as ``Z_ii <= (1 - strict) / s^2``: a slightly tighter problem whose
         solution passes the eigenvalue certificate check. At ``0`` the optimum sits on the
-        boundary of the cones and about a third of Clarabel's solutions miss the certificate
-        by 1e-7 to 1e-5 (relative) at the default tolerances.
+        boundary of the cones and Clarabel's solutions, at its default tolerances, often miss
+        the certificate by 1e-7 to 1e-5 (relative). Measured on the paper's true-state run,
+        uncertified solves: 61 of 278 at ``0``, 38 at ``1e-6``, 0 at ``1e-4``; the price is
+        a cost bound at most 0.2% above the exact one (the LQR test).
     solver_options : dict, optional
         Clarabel settings (attribute name -> value).
 
@@ -178,7 +180,7 @@ class RobustMPC:
 
     def __init__(self, vertices: Sequence, Q, R, umax, lyapunov: str = "parameter-dependent",
                  disturbance_weight: float | None = None, state_scale=None,
-                 min_norm: float = 1e-3, fast: bool = True, strict: float = 1e-6,
+                 min_norm: float = 1e-3, fast: bool = True, strict: float = 1e-4,
                  solver_options: dict | None = None):
         if len(vertices) == 0:
             raise DimensionError("vertices is empty; expected at least one (A, B) pair")

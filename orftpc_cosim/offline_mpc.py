@@ -90,7 +90,7 @@ class OfflineRobustMPC:
 
     def __init__(self, vertices: Sequence, Q, R, umax, states, lyapunov: str = "common",
                  disturbance_weight: float | None = None, state_scale=None,
-                 interpolate: bool = True, strict: float = 1e-6,
+                 interpolate: bool = True, strict: float = 1e-4,
                  solver_options: dict | None = None):
         t0 = time.perf_counter()
         self._lmi = RobustMPC(vertices, Q, R, umax, lyapunov=lyapunov,
@@ -101,6 +101,7 @@ class OfflineRobustMPC:
         if states.ndim != 2 or states.shape[1] != lmi.nx or len(states) == 0:
             raise DimensionError(f"states must have shape (N, {lmi.nx}); got {states.shape}")
         self.nx, self.nu, self.umax, self.Sx = lmi.nx, lmi.nu, lmi.umax, lmi.Sx
+        self.strict = strict
         self.levels: list[LMISolution] = []
         self.truncated: str | None = None
         for i, x in enumerate(states):

@@ -19,7 +19,7 @@ def test_single_vertex_without_active_constraint_gives_the_lqr_gain():
     K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
     x = np.array([0.3, -0.2])
     for lyap in ("common", "parameter-dependent"):
-        sol = RobustMPC([(A, B)], Q, R, umax=1e4, lyapunov=lyap).solve(x)
+        sol = RobustMPC([(A, B)], Q, R, umax=1e4, lyapunov=lyap, strict=0.0).solve(x)
         assert sol.status == "optimal" and sol.certified
         assert sol.gamma == pytest.approx(x @ P @ x, rel=1e-4)
         np.testing.assert_allclose(sol.F, -K, rtol=1e-3, atol=1e-5)
@@ -35,12 +35,15 @@ def test_solution_is_exact_at_every_state_size(size):
     P = solve_discrete_are(A, B, Q, R)
     K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
     x = size * np.array([0.3, -0.2])
-    mpc = RobustMPC([(A, B)], Q, R, umax=1e4, lyapunov="common", min_norm=1e-6)
+    mpc = RobustMPC([(A, B)], Q, R, umax=1e4, lyapunov="common", min_norm=1e-6, strict=0.0)
     sol = mpc.solve(x)
     assert sol.certified
     assert sol.gamma == pytest.approx(x @ P @ x, rel=1e-4)
     np.testing.assert_allclose(sol.F, -K, rtol=1e-3, atol=1e-5)
     assert mpc.design(x).gamma == pytest.approx(x @ P @ x, rel=1e-4)
+    # the default tightening (strict = 1e-4) is conservative, and costs little
+    tight = RobustMPC([(A, B)], Q, R, umax=1e4, lyapunov="common", min_norm=1e-6).solve(x)
+    assert x @ P @ x * (1 - 1e-6) <= tight.gamma <= x @ P @ x * 1.005
 
 
 KOTHARE = [(np.array([[1, 0.1], [0, 1 - 0.1 * k]]), np.array([[0.0], [0.0787]]))
@@ -81,8 +84,9 @@ def test_disturbance_row_certifies_the_dissipation_inequality(lyap):
     verts = [(A, B, np.array([[0.0], [0.1]])) for A, B in KOTHARE]
     Q, R = np.eye(2), np.array([[2e-5]])
     x = np.array([0.05, 0.0])
-    sol = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap, disturbance_weight=mu).design(x)
-    plain = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap).design(x)
+    sol = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap, disturbance_weight=mu,
+                    strict=0.0).design(x)
+    plain = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap, strict=0.0).design(x)
     assert sol.gamma >= plain.gamma * (1 - 1e-6)
     if lyap == "common":  # the same LMI built plainly at x itself (no rescaling) agrees
         g, X, Y = cp.Variable(), cp.Variable((2, 2), symmetric=True), cp.Variable((1, 2))
