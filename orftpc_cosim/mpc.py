@@ -71,8 +71,9 @@ class MPCSolution:
     gamma : float
         Cost bound of the gain used (``nan`` before any certified solve).
     status : str
-        ``"optimal"``, ``"skipped"`` (state too small: last gain kept), ``"inaccurate"`` or
-        ``"failed"`` (last certified gain kept).
+        ``"optimal"``; ``"inaccurate"`` (Clarabel's "almost solved", whose certificate
+        passed: the new gain is used); ``"skipped"`` (state too small) or ``"failed"`` (no
+        certified solution): the last certified gain is kept.
     solve_time : float
         Wall time of the whole call [s]; ``solver_time`` is Clarabel's own share.
     certified : bool
@@ -476,8 +477,8 @@ class RobustMPC:
 
         Solves the scaled problem of :meth:`design` (unit state ``d``), where the tightening
         ``strict`` means the same for every state (in ``x_n`` itself it would be an absolute
-        margin, large against the ``M_r ~ x_n x_n^T`` of a small state). A failed, inaccurate
-        or uncertified solve keeps the last certified gain and counts the event in
+        margin, large against the ``M_r ~ x_n x_n^T`` of a small state). A failed or
+        uncertified solve keeps the last certified gain and counts the event in
         :attr:`counts`; it never raises. ``u`` is clipped to ``umax`` as a last guard (the
         certificate already implies the bound).
         """
@@ -503,7 +504,7 @@ class RobustMPC:
                 self.gamma = g * sc**2
                 status = "optimal" if ok else "inaccurate"
             else:
-                status = "inaccurate" if inacc else "failed"
+                status = "failed"
         self.counts[status] += 1
         u = np.clip(self.F @ x, -self.umax, self.umax)
         return MPCSolution(u=u, F=self.F.copy(), gamma=self.gamma, status=status,

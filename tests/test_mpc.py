@@ -64,6 +64,7 @@ def test_kothare_polytopic_example_respects_bound_and_decreases_cost():
         for _ in range(40):
             sol = mpc.solve(x)
             assert abs(sol.u[0]) <= 1.0 + 1e-9
+            assert sol.certified == (sol.status in ("optimal", "inaccurate"))
             if sol.status == "optimal":
                 gammas.append(sol.gamma)
             lam = rng.uniform()
