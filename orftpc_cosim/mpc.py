@@ -240,6 +240,11 @@ class RobustMPC:
         self.gamma = float("nan")
         self.counts = dict.fromkeys(STATUS_CODES, 0)
 
+    @property
+    def normalized_vertices(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The vertices ``(Sx^-1 A Sx, Sx^-1 B diag(umax))`` the LMIs are posed with."""
+        return list(zip(self._An, self._Bn))
+
     # ----- problem -------------------------------------------------------------------------
     def _build(self) -> None:
         nx, nu, nr = self.nx, self.nu, len(self.A)

@@ -138,7 +138,7 @@ class OfflineRobustMPC:
     def _condition(self, i: int) -> bool:
         """Wan & Kothare's interpolation condition between levels ``i`` and ``i + 1``."""
         P, F = self._P[i][0], self._F[i + 1]
-        for A, B in zip(self._lmi._An, self._lmi._Bn):
+        for A, B in self._lmi.normalized_vertices:
             Acl = A + B @ F
             if np.min(np.linalg.eigvalsh(P - Acl.T @ P @ Acl)) <= 0:
                 return False
