@@ -295,6 +295,8 @@ def export_ssp(system_file: str | Path, out: str | Path) -> Path:
     for n, s in comps.items():
         if "fmu" in s and not (system_file.parent / s["fmu"]).is_file():
             problems.append(f"component {n!r}: FMU {s['fmu']!r} not found")
+    if not comps:
+        problems.append(f"system file {system_file.name} has no components to export")
     if problems:
         raise ConfigurationError(problems)
     ET.register_namespace("ssd", NS["ssd"])
@@ -328,14 +330,20 @@ def export_ssp(system_file: str | Path, out: str | Path) -> Path:
             pset = ET.SubElement(pv, q("ssv", "ParameterSet"),
                                  {"version": "1.0", "name": f"{name}-parameters"})
             plist = ET.SubElement(pset, q("ssv", "Parameters"))
+            unknown = sorted(set(params) - set(types))
+            if unknown:
+                raise ConfigurationError(f"component {name!r}: FMU {fmu.name} has no "
+                                         f"variables {unknown} to bind")
             for pname, value in params.items():
-                kind = types.get(pname, "Real")
-                text = (("true" if value else "false") if kind == "Boolean" else repr(value)
-                        if kind in ("Real", "Integer") else str(value))
+                kind = types[pname]
+                text = {"Boolean": lambda v: "true" if v else "false",
+                        "Integer": lambda v: str(int(v)), "Real": lambda v: repr(float(v))
+                        }.get(kind, str)(value)
                 p = ET.SubElement(plist, q("ssv", "Parameter"), {"name": pname})
                 ET.SubElement(p, q("ssv", kind), {"value": text})
-    connections = ET.SubElement(system, q("ssd", "Connections"))
-    for i, c in enumerate(data.get("connections", [])):
+    links = data.get("connections", [])
+    connections = ET.SubElement(system, q("ssd", "Connections")) if links else None
+    for i, c in enumerate(links):
         try:
             (se, sc), (ee, ec) = (str(c[k]).split(".", 1) for k in ("from", "to"))
         except (KeyError, ValueError):
