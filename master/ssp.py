@@ -89,11 +89,9 @@ def _archive(path: Path, tmp: Path) -> Path:
     return archive
 
 
-def _transformations(archive: Path) -> list[str]:
+def _transformations(root: ET.Element) -> list[str]:
     """Connections with a transformation (``ssc:LinearTransformation`` and the mappings),
     which the master does not apply; read from the XML (fmpy's reader skips them)."""
-    with zipfile.ZipFile(archive) as zf:
-        root = ET.fromstring(zf.read("SystemStructure.ssd"))
     out = []
     for c in root.iter(f"{{{NS['ssd']}}}Connection"):
         kinds = [child.tag.split("}")[-1] for child in c if child.tag.endswith("Transformation")]
@@ -104,9 +102,8 @@ def _transformations(archive: Path) -> list[str]:
     return out
 
 
-def _experiment(archive: Path) -> dict:
-    with zipfile.ZipFile(archive) as zf:
-        root = ET.fromstring(zf.read("SystemStructure.ssd"))
+def _experiment(root: ET.Element) -> dict:
+    """``DefaultExperiment`` times and the master's annotation (step, algorithm, record)."""
     exp: dict = {}
     de = root.find("ssd:DefaultExperiment", NS)
     if de is None:
@@ -191,7 +188,9 @@ def read_ssp(path: str | Path, extract_to: str | Path) -> SSPSystem:
         with zipfile.ZipFile(archive) as zf:
             zf.extractall(extract_to)
     walk(ssd.system, "")
-    problems += _transformations(archive)
+    with zipfile.ZipFile(archive) as zf:
+        root = ET.fromstring(zf.read("SystemStructure.ssd"))
+    problems += _transformations(root)
     # system-level bindings name variables by their dotted path below the system
     for prefix, values in reversed(bindings):  # inner systems first: the outer binding wins
         below = {n: n.replace("/", ".")[len(prefix) + 1 if prefix else 0:] for n in components
@@ -221,7 +220,7 @@ def read_ssp(path: str | Path, extract_to: str | Path) -> SSPSystem:
         connections.append((f"{element.replace('.', '/')}.{var}", f"{comp}.{conn}"))
     if problems:
         raise ConfigurationError(problems)
-    return SSPSystem(components, connections, _experiment(archive))
+    return SSPSystem(components, connections, _experiment(root))
 
 
 def _binding_values(element, problems: list[str]) -> list[dict]:

@@ -378,7 +378,7 @@ class RobustMPC:
     def certificate_margin(self, d, g, X, Y, Ms, Z, ubound: float = 1.0,
                            dscale: float = 1.0) -> float:
         """Smallest eigenvalue over every LMI (and ``ubound - Z_ii``) at a candidate solution
-        of the scaled problem (see :meth:`solve`), each relative to its size; ``>= -1e-7``
+        of the scaled problem (see :meth:`design`), each relative to its size; ``>= -1e-7``
         passes."""
         nr, nx = len(self.A), self.nx
         M = Ms * nr if self.lyapunov == "common" else Ms
