@@ -126,11 +126,11 @@ def run_scenario(scn: Scenario, out: Path | None, base: Path, progress=None,
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         wide = pd.concat([df.set_index("time").add_prefix(f"{n}.") for n, df in
-                          res.traces.items()], axis=1).reset_index()
+                          res.traces.items()], axis=1)
         from master.trace import TraceWriter
 
-        w = TraceWriter(list(wide.columns[1:]), out / "trace.csv")
-        for row in wide.itertuples(index=False):
+        w = TraceWriter(list(wide.columns), out / "trace.csv")
+        for row in wide.itertuples(index=True):  # the index is the time
             w.append(row[0], list(row[1:]))
         w.close()
         (out / "metrics.json").write_text(json.dumps({"variants": res.metrics}, indent=2) + "\n")
