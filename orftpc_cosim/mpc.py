@@ -168,7 +168,7 @@ class RobustMPC:
         boundary of the cones and Clarabel's solutions, at its default tolerances, often miss
         the certificate by 1e-7 to 1e-5 (relative). Measured on the paper's true-state run,
         uncertified solves: 61 of 278 at ``0``, 38 at ``1e-6``, 0 at ``1e-4``; the price is
-        a cost bound at most 0.2% above the exact one (the LQR test).
+        a cost bound 0.18% above the exact one in the LQR test.
     solver_options : dict, optional
         Clarabel settings (attribute name -> value).
 
