@@ -27,14 +27,14 @@ def _run(args: argparse.Namespace) -> int:
         if Path(args.system).suffix.lower() in (".ssp", ".ssd"):
             from master.ssp import load_ssp
 
-            system, settings = load_ssp(args.system, tmp, **overrides)
+            system, settings = load_ssp(args.system, tmp, fmu_log=args.fmu_log, **overrides)
         else:
-            system, settings = load_system(args.system)
+            system, settings = load_system(args.system, fmu_log=args.fmu_log)
             settings = replace(settings, **overrides)
         out = Path(args.out)
         result = run(system, settings, out_csv=out / "trace.csv", parquet=True)
-    print(f"{len(result.trace)} rows, {settings.algorithm}, order {result.order}; "
-          f"trace: {out / 'trace.csv'}")
+    print(f"{len(result.trace)} rows, {settings.algorithm}, order {result.order}, "
+          f"{result.ended}; trace: {out / 'trace.csv'}")
     for name, t in result.wall_time.items():
         print(f"  {name:<20} {t * 1e3:10.1f} ms")
     return 0
@@ -71,6 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--stop-time", type=float, help="stop time [s] (overrides the file)")
     p.add_argument("--algorithm", choices=["jacobi", "gauss-seidel"],
                    help="master algorithm (overrides the file)")
+    p.add_argument("--fmu-log", action="store_true",
+                   help="turn the FMUs' debug logging on and show every log line")
     p.set_defaults(func=_run)
     e = sub.add_parser("export", help="export a system TOML file as an SSP archive",
                        description="Write SYSTEM's FMUs, connections, start values and "

@@ -16,8 +16,9 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-#: Types a connection can carry. Strings and binaries are refused by the system builder.
-CARRIED_TYPES = ("real", "integer", "boolean")
+#: Types a connection can carry: an output feeds an input of the same type, an integer also
+#: feeds a real.
+CARRIED_TYPES = ("real", "integer", "boolean", "string", "binary")
 
 
 @dataclass(frozen=True)
@@ -29,8 +30,8 @@ class Port:
     name : str
         Variable name as the component knows it (``"x3"``, ``"y_f[1]"``).
     type : str
-        ``"real"``, ``"integer"``, ``"boolean"``, or anything else (``"string"``, ``"binary"``),
-        which a connection cannot carry.
+        ``"real"``, ``"integer"``, ``"boolean"``, ``"string"``, ``"binary"``, or anything else
+        (``"clock"``), which a connection cannot carry.
     unit : str
         Unit string, ``""`` when unknown.
     has_start : bool
@@ -43,7 +44,7 @@ class Port:
     has_start: bool = False
 
 
-Value = float | int | bool
+Value = float | int | bool | str | bytes
 
 
 class Component(ABC):
@@ -57,12 +58,9 @@ class Component(ABC):
         Ports by name.
     feedthrough : bool
         Whether outputs at ``t`` depend on inputs at ``t`` (see module docstring).
-    can_save_state : bool
-        Whether :meth:`save_state` and :meth:`restore_state` are implemented.
     """
 
     feedthrough: bool = False
-    can_save_state: bool = False
 
     def __init__(self, name: str):
         self.name = name
@@ -78,8 +76,12 @@ class Component(ABC):
         """Set input values (a subset of :attr:`inputs`) for the current time."""
 
     @abstractmethod
-    def do_step(self, t: float, h: float) -> None:
-        """Advance from ``t`` to ``t + h``."""
+    def do_step(self, t: float, h: float) -> float | None:
+        """Advance from ``t`` to ``t + h``.
+
+        Returns ``None``; a component that ends the simulation itself (an FMU's termination
+        request) returns the time it reached, ``t <= t_end <= t + h``, and the run ends there.
+        """
 
     @abstractmethod
     def get_outputs(self) -> dict[str, Value]:
@@ -89,13 +91,17 @@ class Component(ABC):
     def terminate(self) -> None:
         """End the simulation and free every resource; safe to call twice."""
 
-    def save_state(self) -> object:
-        """Return an opaque snapshot of the state (only when :attr:`can_save_state`)."""
-        raise NotImplementedError(f"component {self.name!r} cannot save its state")
+    @property
+    def readable(self) -> dict[str, Port]:
+        """Ports that can be recorded: the outputs (an FMU adds its parameters and locals)."""
+        return self.outputs
 
-    def restore_state(self, state: object) -> None:
-        """Restore a snapshot made by :meth:`save_state`."""
-        raise NotImplementedError(f"component {self.name!r} cannot restore a state")
+    def watch(self, names: list[str]) -> None:
+        """Make :meth:`get_outputs` also return these :attr:`readable` non-outputs."""
+
+    def alias_key(self, port: str) -> object:
+        """Ports with equal keys are one variable (an FMU's aliases); default the name."""
+        return port
 
 
 class PythonSlave(Component):
@@ -103,7 +109,8 @@ class PythonSlave(Component):
 
     Subclasses pass their input and output names to ``__init__`` (or fill :attr:`inputs` and
     :attr:`outputs` there) and implement :meth:`do_step` and :meth:`get_outputs`;
-    ``set_inputs`` stores the values in :attr:`u` by name.
+    ``set_inputs`` stores the values in :attr:`u` by name. To end the simulation, ``do_step``
+    returns the time reached (see :meth:`Component.do_step`).
     """
 
     def __init__(self, name: str, inputs: list[str] | tuple[str, ...] = (),

@@ -49,7 +49,8 @@ class Settings:
     order: list[str] | None = None
     """Gauss-Seidel order by component name; default: the system's dependency order."""
     record: list[str] | None = None
-    """``component.variable`` names to record; default: every output of every component."""
+    """``component.variable`` names to record (outputs, and an FMU's parameters and locals);
+    default: every output of every component."""
     progress: bool | None = None
     """Show a progress bar: ``None`` = only on a terminal and for runs of 500 steps or more."""
 
@@ -76,8 +77,9 @@ class Settings:
         for name in self.record or []:
             comp, _, var = name.partition(".")
             c = system.components.get(comp)
-            if c is None or var not in c.outputs:
-                problems.append(f"record variable {name!r} is not an output of a component")
+            if c is None or var not in c.readable:
+                problems.append(f"record variable {name!r} is not an output, parameter or "
+                                "local of a component")
         return problems
 
     @property
@@ -88,7 +90,7 @@ class Settings:
 
 @dataclass
 class Result:
-    """What a run produced, complete or up to a failure."""
+    """What a run produced, complete or up to its end."""
 
     trace: pd.DataFrame
     algorithm: str
@@ -96,21 +98,27 @@ class Result:
     wall_time: dict[str, float] = field(default_factory=dict)
     """Seconds spent in each component (setup, set, step, get, terminate)."""
     error: str | None = None
-    """Why the run stopped early, ``None`` when it completed."""
+    """Why the run failed, ``None`` when it did not."""
+    ended: str = "completed"
+    """How the run ended: ``"completed"``, ``"terminated by FMU plant at t=9"`` (a
+    component ended the simulation itself), or ``"failed at t=..: ..."``."""
 
     @property
     def completed(self) -> bool:
         """Whether the run reached its stop time."""
-        return self.error is None
+        return self.ended == "completed"
 
 
 class _Timed:
-    """Accumulate the wall time of every call into one component."""
+    """Accumulate the wall time of every call into one component; remember which component
+    was called last, so that a failure can name it."""
 
     def __init__(self, names):
         self.total = dict.fromkeys(names, 0.0)
+        self.current = "?"
 
     def __call__(self, name, fn, *args):
+        self.current = name
         t0 = _time.perf_counter()
         try:
             return fn(*args)
@@ -136,7 +144,7 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
     Returns
     -------
     Result
-        On success.
+        When the run completed, or a component ended it (:attr:`Result.ended` says which).
 
     Raises
     ------
@@ -153,15 +161,18 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
     order = list(settings.order or system.dependency_order)
     record = settings.record or [f"{n}.{o}" for n, c in comps.items() for o in c.outputs]
     record_idx = [(r.partition(".")[0], r.partition(".")[2]) for r in record]
+    for name, comp in comps.items():
+        comp.watch([v for c, v in record_idx if c == name and v not in comp.outputs])
     feeds = {n: [(c.source.component, c.source.variable, c.target.variable)
                  for c in system.inputs_of(n)] for n in comps}
     real_outputs = {n: [p for p, port in c.outputs.items() if port.type == "real"]
                     for n, c in comps.items()}
-    writer = TraceWriter(record, out_csv)
+    writer = TraceWriter(record, out_csv, [comps[c].readable[v].type for c, v in record_idx])
     timed = _Timed(comps)
     values: dict[str, dict[str, Value]] = {}
     t = settings.start_time
-    failure: Exception | None = None
+    failure: BaseException | None = None
+    ended = "completed"
     h, t0 = settings.step, settings.start_time
 
     def gather(name: str) -> dict[str, Value]:
@@ -176,6 +187,13 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
                                 name, at)
         values[name] = out
 
+    def step(name: str, at: float) -> float | None:
+        reached = timed(name, comps[name].do_step, at, h)
+        return None if reached is None else float(reached)
+
+    def record_row(at: float) -> None:
+        writer.append(at, [values[c][v] for c, v in record_idx])
+
     progress = _progress(settings)
     try:
         for name, comp in comps.items():
@@ -186,15 +204,18 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
             for name in system.feedthrough_order:
                 timed(name, comps[name].set_inputs, gather(name))
                 refresh(name, t)
-            writer.append(t, [values[c][v] for c, v in record_idx])
+            record_row(t)
             if k == settings.n_steps:
                 break
+            stops: list[tuple[float, str]] = []
             if settings.algorithm == "jacobi":
                 for name, comp in comps.items():
                     if not comp.feedthrough:
                         timed(name, comp.set_inputs, gather(name))
-                for name, comp in comps.items():
-                    timed(name, comp.do_step, t, h)
+                for name in comps:
+                    reached = step(name, t)
+                    if reached is not None:
+                        stops.append((reached, name))
                 for name in comps:
                     refresh(name, t + h)
             else:
@@ -202,14 +223,26 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
                     comp = comps[name]
                     if not comp.feedthrough:
                         timed(name, comp.set_inputs, gather(name))
-                    timed(name, comp.do_step, t, h)
+                    reached = step(name, t)
                     refresh(name, t + h)
+                    if reached is not None:
+                        stops.append((reached, name))
+                        break
+            if stops:
+                at, who = min(stops)
+                kind = "FMU" if hasattr(comps[who], "md") else "component"
+                ended = f"terminated by {kind} {who} at t={at:g}"
+                if at > t:
+                    record_row(at)
+                break
             if progress is not None:
                 progress.update(1)
     except MasterError as e:
         failure = e
-    except Exception as e:  # a Python slave's own bug: keep the trace, name the time
-        failure = StepError(f"run stopped at t={t:g}: {type(e).__name__}: {e}", "?", t)
+    except Exception as e:  # a Python slave's own bug: keep the trace, name it and the time
+        who = timed.current
+        failure = StepError(f"component {who!r} failed at t={t:g}: {type(e).__name__}: {e}",
+                            who, t)
         failure.__cause__ = e
     finally:
         if progress is not None:
@@ -220,14 +253,16 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
             except Exception as e:  # noqa: BLE001 - free the others whatever this one does
                 failure = failure or StepError(f"terminating {name!r} failed: {e}", name, t)
         error = None if failure is None else str(failure)
+        if failure is not None:
+            ended = f"failed at t={t:g}: {error}"
         meta = {"algorithm": settings.algorithm, "order": order, "step": h,
                 "start_time": t0, "stop_time": settings.stop_time,
-                "completed": failure is None, "error": error, "rows": len(writer.rows),
-                "wall_time_s": timed.total,
+                "completed": ended == "completed", "ended": ended, "error": error,
+                "rows": len(writer.rows), "wall_time_s": timed.total,
                 "components": {n: str(getattr(c, "path", type(c).__name__))
                                for n, c in comps.items()}}
         writer.close(meta)
-    result = Result(writer.frame(), settings.algorithm, order, timed.total, error)
+    result = Result(writer.frame(), settings.algorithm, order, timed.total, error, ended)
     result.trace.attrs.update(algorithm=settings.algorithm, order=order)
     if parquet and out_csv is not None:
         write_parquet(result.trace, Path(out_csv).with_suffix(".parquet"))

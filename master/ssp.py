@@ -46,7 +46,8 @@ ANNOTATION = "org.orftpc-cosim.experiment"
 SSP_TYPES = {"Real": "Real", "Float64": "Real", "Float32": "Real", "Integer": "Integer",
              "Int8": "Integer", "Int16": "Integer", "Int32": "Integer", "Int64": "Integer",
              "UInt8": "Integer", "UInt16": "Integer", "UInt32": "Integer", "UInt64": "Integer",
-             "Enumeration": "Integer", "Boolean": "Boolean", "String": "String"}
+             "Enumeration": "Integer", "Boolean": "Boolean", "String": "String",
+             "Binary": "Binary"}
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 
 
@@ -237,8 +238,11 @@ def _binding_values(element, problems: list[str]) -> list[dict]:
     return out
 
 
-def load_ssp(path: str | Path, extract_to: str | Path, **overrides) -> tuple[System, Settings]:
+def load_ssp(path: str | Path, extract_to: str | Path, fmu_log: bool = False,
+             **overrides) -> tuple[System, Settings]:
     """A validated :class:`System` and its :class:`Settings` from an SSP file.
+
+    ``fmu_log`` turns every FMU's debug logging on (echoed to stderr).
 
     ``overrides`` (``start_time``, ``stop_time``, ``step``, ``algorithm``, ``record``; ``None``
     values ignored) take precedence over the file's ``DefaultExperiment`` and annotation.
@@ -256,7 +260,7 @@ def load_ssp(path: str | Path, extract_to: str | Path, **overrides) -> tuple[Sys
     comps, problems = [], []
     for name, (src, start) in ssp.components.items():
         try:
-            comps.append(load_fmu(name, src, start))
+            comps.append(load_fmu(name, src, start, fmu_log=fmu_log))
         except ConfigurationError as e:
             problems += e.problems
         except Exception as e:  # noqa: BLE001 - FMUError

@@ -134,13 +134,20 @@ class System:
         return problems
 
     def _check_inputs(self) -> list[str]:
-        problems, fed = [], {}
+        problems, fed, variable = [], {}, {}
         for conn in self.connections:
+            comp = self.components[conn.target.component]
+            key = (conn.target.component, comp.alias_key(conn.target.variable))
             if conn.target in fed:
                 problems.append(f"input {conn.target} is fed twice: from {fed[conn.target]} and "
                                 f"from {conn.source}")
+            elif key in variable:
+                problems.append(f"inputs {variable[key]} and {conn.target} are aliases of one "
+                                f"variable; connect only one (fed from {fed[variable[key]]} "
+                                f"and {conn.source})")
             else:
                 fed[conn.target] = conn.source
+                variable[key] = conn.target
         for comp in self.components.values():
             for name, port in comp.inputs.items():
                 if Endpoint(comp.name, name) not in fed and not port.has_start:
@@ -163,6 +170,12 @@ class System:
         """Topological order of feedthrough components (Kahn); a cycle is an algebraic loop."""
         edges = self._edges(only_feedthrough=True)
         ft = [n for n, c in self.components.items() if c.feedthrough]
+        selfloops = sorted({c.source.component for c in self.connections
+                            if c.source.component == c.target.component
+                            and self.components[c.source.component].feedthrough})
+        if selfloops:
+            return [f"algebraic loop: feedthrough component {n!r} feeds its own input; break "
+                    "it with a component that is not feedthrough" for n in selfloops]
         indegree = {n: 0 for n in ft}
         for n in ft:
             for m in edges[n]:

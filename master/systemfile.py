@@ -32,7 +32,6 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
-from fmpy.util import read_csv
 
 from master.component import Port, PythonSlave
 from master.cosim import Settings
@@ -41,41 +40,89 @@ from master.fmu import load_fmu
 from master.system import System
 
 
+def _parse(text: str, kind: str):
+    """One CSV field as a value of ``kind``, exactly (no float detour for integers)."""
+    if kind == "real":
+        return float(text)
+    if kind == "integer":
+        return int(text)
+    if kind == "boolean":
+        value = {"0": False, "1": True, "false": False, "true": True}.get(text.strip().lower())
+        if value is None:
+            raise ValueError(text)
+        return value
+    if kind == "binary":
+        return bytes.fromhex(text)
+    return text
+
+
 class CSVInput(PythonSlave):
     """Source slave playing a cross-check input CSV (``time`` first, one column per input).
 
     A CSV cannot say whether ``1`` is a real, an integer or a boolean: each column takes the
-    type of the input it feeds (:meth:`adopt`). Real columns are interpolated linearly,
-    integer and boolean columns held (previous value), as fmpy's own input handling does.
+    type of the input it feeds (:meth:`adopt`) and is parsed exactly for it (64-bit integers
+    included; strings as CSV fields, quoted or not; binaries as hex). Real columns are
+    interpolated linearly, the others held (previous value), as fmpy's own input handling
+    does. The time column must not go backwards (a repeated time is a step change).
     """
 
     def __init__(self, name: str, path: str | Path):
+        import csv
+
+        label = f"input file {str(path)!r} of component {name!r}"
         try:
-            data = read_csv(str(path))
-        except Exception as e:  # noqa: BLE001 - numpy raises several types for bad files
-            raise ConfigurationError(f"input file {str(path)!r} of component {name!r} cannot "
-                                     f"be read: {e}") from None
-        if data.dtype.names is None or data.dtype.names[0] != "time":
-            raise ConfigurationError(f"input file {str(path)!r} has no 'time' first column")
+            with open(path, newline="", encoding="utf-8") as f:
+                rows = [r for r in csv.reader(f, skipinitialspace=True) if r]
+        except (OSError, UnicodeDecodeError, csv.Error) as e:
+            raise ConfigurationError(f"{label} cannot be read: {e}") from None
+        if not rows or rows[0][0] != "time":
+            raise ConfigurationError(f"{label} has no 'time' first column")
+        header, body = rows[0], rows[1:]
+        bad = [i + 2 for i, r in enumerate(body) if len(r) != len(header)]
+        if bad or not body:
+            raise ConfigurationError(f"{label}: " + (f"row {bad[0]} has a different number of "
+                                     f"fields than the header ({len(header)})" if bad else
+                                     "has no rows"))
         super().__init__(name)
-        self.data, self.time = data, 0.0
-        for col in data.dtype.names[1:]:
-            kind = data.dtype[col].kind
-            self.outputs[col] = Port(col, "real" if kind == "f" else
-                                     "boolean" if kind == "b" else "integer")
+        self.text = {c: [r[i] for r in body] for i, c in enumerate(header)}
+        try:
+            self.times = np.array([float(v) for v in self.text["time"]])
+        except ValueError as e:
+            raise ConfigurationError(f"{label}: column 'time' has a value that is not a "
+                                     f"number: {e}") from None
+        back = np.nonzero(np.diff(self.times) < 0)[0]
+        if len(back) or not np.all(np.isfinite(self.times)):
+            where = f"row {back[0] + 3}" if len(back) else "a non-finite value"
+            raise ConfigurationError(f"{label}: column 'time' goes backwards at {where}; "
+                                     "expected non-decreasing times")
+        self.time = 0.0
+        self.values: dict[str, list] = {}
+        for col in header[1:]:
+            try:
+                self._set(col, "real")
+            except ValueError:
+                self._set(col, "string")
+
+    def _set(self, column: str, kind: str) -> None:
+        self.values[column] = [_parse(v, kind) for v in self.text[column]]
+        self.outputs[column] = Port(column, kind)
+        if kind == "real":
+            self.values[column] = np.array(self.values[column], float)
 
     def adopt(self, column: str, port_type: str) -> str | None:
-        """Give ``column`` the type of the input it feeds; a problem message when its values
-        do not fit (integers must be whole, booleans 0 or 1)."""
-        y = np.asarray(self.data[column], float)
-        if port_type == "integer" and not np.all(y == np.round(y)):
-            return f"column {column!r} of {self.name!r} feeds an integer input but has " \
-                   "non-integer values"
-        if port_type == "boolean" and not np.all((y == 0) | (y == 1)):
-            return f"column {column!r} of {self.name!r} feeds a boolean input but has values " \
-                   "other than 0 and 1"
-        if port_type in ("real", "integer", "boolean"):
-            self.outputs[column] = Port(column, port_type)
+        """Give ``column`` the type of the input it feeds; a problem message when a value
+        does not fit."""
+        names = {"integer": "an integer", "boolean": "0, 1, true or false",
+                 "binary": "a hex string", "real": "a number", "string": "a string"}
+        if port_type not in names:
+            return f"column {column!r} of {self.name!r} feeds an input of type {port_type}, " \
+                   "which a CSV column cannot carry"
+        try:
+            self._set(column, port_type)
+        except ValueError:
+            bad = next(v for v in self.text[column] if not _fits(v, port_type))
+            return f"column {column!r} of {self.name!r} feeds an input of type {port_type} " \
+                   f"but has the value {bad!r}; expected {names[port_type]}"
         return None
 
     def setup(self, t0: float) -> None:
@@ -84,20 +131,25 @@ class CSVInput(PythonSlave):
 
     def get_outputs(self) -> dict:
         """Values at the current time."""
-        t = self.data["time"]
         out = {}
+        i = max(0, int(np.searchsorted(self.times, self.time, side="right")) - 1)
         for col, port in self.outputs.items():
-            y = self.data[col]
-            if port.type == "real":
-                out[col] = float(np.interp(self.time, t, y))
-            else:
-                i = max(0, int(np.searchsorted(t, self.time, side="right")) - 1)
-                out[col] = bool(y[i]) if port.type == "boolean" else int(y[i])
+            y = self.values[col]
+            out[col] = float(np.interp(self.time, self.times, y)) if port.type == "real" \
+                else y[i]
         return out
 
     def do_step(self, t: float, h: float) -> None:
         """Advance the clock."""
         self.time = t + h
+
+
+def _fits(text: str, kind: str) -> bool:
+    try:
+        _parse(text, kind)
+    except ValueError:
+        return False
+    return True
 
 
 def _python_component(name: str, spec: str, params: dict):
@@ -126,8 +178,13 @@ def _type_csv_columns(comps: list, conns: list[tuple[str, str]]) -> list[str]:
     return problems
 
 
-def load_system(path: str | Path) -> tuple[System, Settings]:
+FMU_KEYS = ("interface", "solver", "rtol", "max_step")
+
+
+def load_system(path: str | Path, fmu_log: bool = False) -> tuple[System, Settings]:
     """Read a system file into a validated :class:`System` and its :class:`Settings`.
+
+    ``fmu_log`` turns every FMU's debug logging on (echoed to stderr).
 
     Raises
     ------
@@ -150,7 +207,10 @@ def load_system(path: str | Path) -> tuple[System, Settings]:
                  for k in exp if k not in allowed]
     comps = []
     for name, spec in data.get("components", {}).items():
-        keys = set(spec) - {"fmu", "python", "csv", "parameters"}
+        if not isinstance(spec, dict):
+            problems.append(f"component {name!r} must be a table; got {spec!r}")
+            continue
+        keys = set(spec) - {"fmu", "python", "csv", "parameters", *FMU_KEYS}
         if keys:
             problems.append(f"component {name!r} has unknown keys {sorted(keys)}")
         kinds = [k for k in ("fmu", "python", "csv") if k in spec]
@@ -158,9 +218,14 @@ def load_system(path: str | Path) -> tuple[System, Settings]:
             problems.append(f"component {name!r} needs exactly one of fmu, python, csv")
             continue
         params = spec.get("parameters", {})
+        extra = [k for k in FMU_KEYS if k in spec]
+        if extra and "fmu" not in spec:
+            problems.append(f"component {name!r}: {', '.join(extra)} apply to FMUs only")
+            continue
         try:
             if "fmu" in spec:
-                comps.append(load_fmu(name, path.parent / spec["fmu"], params))
+                comps.append(load_fmu(name, path.parent / spec["fmu"], params, fmu_log=fmu_log,
+                                      **{k: spec[k] for k in extra}))
             elif "python" in spec:
                 comps.append(_python_component(name, spec["python"], params))
             else:

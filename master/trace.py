@@ -1,9 +1,11 @@
 """Traces: one row per communication point, first column ``time``, then ``component.variable``.
 
 The CSV follows the FMI cross-check conventions: comma separated, header names quoted,
-plain float literals (shortest round-trip ``repr``), booleans as 0/1. It is written
-incrementally and flushed row by row, so a run that fails at step k leaves rows 0..k on disk;
-the sidecar ``<name>.meta.json`` says how the run ended.
+plain float literals (shortest round-trip ``repr``), booleans as 0/1, integers exact (64-bit
+included). Strings are quoted CSV fields (``"`` doubled); Binary values are hex. It is written
+incrementally, so a run that fails at step k leaves rows 0..k on disk; the sidecar
+``<name>.meta.json`` says how the run ended and the type of every column, which
+:func:`read_trace` uses to read the values back exactly.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import time as _time
 from pathlib import Path
 
 import numpy as np
@@ -18,14 +21,38 @@ import pandas as pd
 
 from master.component import Value
 
+#: Seconds between flushes of the CSV file (and at the end, a failure, an interruption).
+FLUSH_EVERY = 0.5
+
 
 def format_value(value: Value) -> str:
-    """Cross-check literal of one value: ``0``/``1`` for booleans, ``repr`` for floats."""
+    """Cross-check literal of one value: ``0``/``1`` for booleans, ``repr`` for floats,
+    exact integers, quoted strings, hex for bytes."""
     if isinstance(value, bool | np.bool_):
         return "1" if value else "0"
     if isinstance(value, int | np.integer):
         return str(int(value))
+    if isinstance(value, str):
+        return '"' + value.replace('"', '""') + '"'
+    if isinstance(value, bytes):
+        return value.hex()
     return repr(float(value))
+
+
+def _series(values: list, kind: str) -> pd.Series:
+    if kind == "integer":
+        try:
+            return pd.Series(np.array(values, dtype=np.int64))
+        except OverflowError:
+            try:
+                return pd.Series(np.array(values, dtype=np.uint64))
+            except OverflowError:
+                return pd.Series(values, dtype=object)
+    if kind == "boolean":
+        return pd.Series(values, dtype=bool)
+    if kind in ("string", "binary"):
+        return pd.Series(values, dtype=object)
+    return pd.Series(values, dtype=float)
 
 
 class TraceWriter:
@@ -37,13 +64,19 @@ class TraceWriter:
         Column names after ``time``.
     path : path-like, optional
         CSV file to write; ``None`` keeps the trace in memory only.
+    types : list of str, optional
+        The kind of each column (``"real"``, ``"integer"``, ``"boolean"``, ``"string"``,
+        ``"binary"``); default all real.
     """
 
-    def __init__(self, columns: list[str], path: str | os.PathLike | None = None):
+    def __init__(self, columns: list[str], path: str | os.PathLike | None = None,
+                 types: list[str] | None = None):
         self.columns = list(columns)
+        self.types = list(types) if types is not None else ["real"] * len(self.columns)
         self.rows: list[list[Value]] = []
         self.path = Path(path) if path is not None else None
         self._file = None
+        self._flushed = _time.monotonic()
         if self.path is not None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file = open(self.path, "w", newline="\n")  # noqa: SIM115 - closed in close()
@@ -51,23 +84,32 @@ class TraceWriter:
             self._file.flush()
 
     def append(self, time: float, values: list[Value]) -> None:
-        """Add one row (``values`` in :attr:`columns` order) and flush it to disk."""
+        """Add one row (``values`` in :attr:`columns` order); the file is flushed at least
+        every :data:`FLUSH_EVERY` seconds and on :meth:`close`."""
         row = [time, *values]
         self.rows.append(row)
         if self._file is not None:
-            self._file.write(",".join(format_value(v) for v in row) + "\n")
-            self._file.flush()
+            self._file.write(",".join(map(format_value, row)) + "\n")
+            now = _time.monotonic()
+            if now - self._flushed > FLUSH_EVERY:
+                self._file.flush()
+                self._flushed = now
 
     def frame(self) -> pd.DataFrame:
-        """The trace as a DataFrame (``time`` as the first column)."""
-        return pd.DataFrame(self.rows, columns=["time", *self.columns])
+        """The trace as a DataFrame (``time`` first), each column of its type's dtype."""
+        cols = list(zip(*self.rows)) if self.rows else [[] for _ in range(len(self.columns) + 1)]
+        data = {"time": pd.Series(cols[0], dtype=float)}
+        for name, kind, values in zip(self.columns, self.types, cols[1:]):
+            data[name] = _series(list(values), kind)
+        return pd.DataFrame(data)
 
     def close(self, meta: dict | None = None) -> None:
-        """Close the CSV and write the sidecar ``.meta.json`` (run status, algorithm, ...)."""
+        """Close the CSV and write the sidecar ``.meta.json`` (run status, column types)."""
         if self._file is not None:
             self._file.close()
             self._file = None
             if meta is not None:
+                meta = {**meta, "columns": dict(zip(self.columns, self.types))}
                 meta_path = self.path.with_suffix(".meta.json")
                 meta_path.write_text(json.dumps(meta, indent=2, default=_jsonable) + "\n")
 
@@ -80,8 +122,18 @@ def _jsonable(value):
     raise TypeError(f"cannot serialize {type(value).__name__}")
 
 
+def column_types(path: str | os.PathLike) -> dict[str, str]:
+    """The column types recorded in a trace's ``.meta.json`` (empty when there is none)."""
+    meta = Path(path).with_suffix(".meta.json")
+    try:
+        return dict(json.loads(meta.read_text()).get("columns", {}))
+    except (OSError, ValueError, AttributeError):
+        return {}
+
+
 def read_trace(path: str | os.PathLike) -> pd.DataFrame:
-    """Read a trace written by :class:`TraceWriter` (or any cross-check CSV, or a Parquet file).
+    """Read a trace written by :class:`TraceWriter` (exactly, by the column types of its
+    meta), any cross-check CSV, or a Parquet file.
 
     Raises
     ------
@@ -92,7 +144,19 @@ def read_trace(path: str | os.PathLike) -> pd.DataFrame:
     if path.suffix == ".parquet":
         df = pd.read_parquet(path)
     else:
-        df = pd.read_csv(path, quotechar='"', skipinitialspace=True)
+        types = column_types(path)
+        convert = {"integer": int, "string": str, "binary": bytes.fromhex}
+        converters = {c: convert[k] for c, k in types.items() if k in convert}
+        if converters:
+            reals = [c for c, k in types.items() if k in ("real", "boolean")] + ["time"]
+            df = pd.read_csv(path, quotechar='"', skipinitialspace=True,
+                             converters=converters, keep_default_na=False,
+                             na_values={c: ["nan", "NaN", ""] for c in reals})
+            for c, k in types.items():
+                if k == "integer" and c in df:
+                    df[c] = _series(df[c].tolist(), "integer")
+        else:
+            df = pd.read_csv(path, quotechar='"', skipinitialspace=True)
     if len(df.columns) == 0 or df.columns[0] != "time":
         raise ValueError(f"trace {str(path)!r} has no 'time' first column; got "
                          f"{list(df.columns[:3])}")

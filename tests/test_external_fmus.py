@@ -122,7 +122,8 @@ to = "integ.flag"
 
 @pytest.mark.parametrize("csv, message", [
     ('"t","u","m"\n0,1,1\n1,2,2\n', "no 'time' first column"),
-    ('"time","u","m"\n0,1,1.5\n1,2,2\n', "column 'm' of 'inputs' feeds an integer input"),
+    ('"time","u","m"\n0,1,1.5\n1,2,2\n',
+     "column 'm' of 'inputs' feeds an input of type integer but has the value '1.5'"),
 ])
 def test_bad_input_csv_is_named(tmp_path, small_fmus, capsys, csv, message):
     (tmp_path / "in.csv").write_text(csv)
@@ -166,68 +167,55 @@ def test_fmi3_arrays_integers_and_booleans_beside_fmi2(small_fmus):
     assert arr.outputs["big"].type == "boolean" and arr.outputs["count"].type == "integer"
 
 
-@pytest.mark.parametrize("params, status", [({"t_fail": 0.5, "mode": 0}, "discard"),
-                                            ({"t_fail": 0.5, "mode": 1}, "fatal")])
-def test_failing_do_step_names_fmu_and_time_and_keeps_the_trace(tmp_path, small_fmus,
-                                                                 capsys, params, status):
-    params_toml = ", ".join(f"{k} = {v}" for k, v in params.items())
-    system = write_system(tmp_path, {"Faulty": small_fmus["Faulty"],
-                                     "Clock": small_fmus["Clock"]}, f"""
+def test_a_discard_with_terminated_ends_the_run_where_the_fmu_says(tmp_path, small_fmus,
+                                                                   capsys):
+    """pythonfmu answers a refused doStep with fmi2Discard and fmi2Terminated = true: by the
+    standard the FMU ended the simulation, at fmi2LastSuccessfulTime."""
+    system = write_system(tmp_path, {"Faulty": small_fmus["Faulty"]}, f"""
 [experiment]
 stop_time = 1.0
 step = {H}
 [components.f]
 fmu = "Faulty.fmu"
-parameters = {{ {params_toml} }}
-[components.clk]
-fmu = "Clock.fmu"
+parameters = {{ t_fail = 0.5 }}
 """)
-    if params["mode"] == 1:
-        # a pythonfmu FMU that raises leaves the host interpreter's memory corrupt (seen as
-        # segfaults in later garbage collections): run it in a process of its own, as a user
-        # of the CLI would
-        proc = subprocess.run([sys.executable, "-m", "master.cli", "run", str(system), "--out",
-                               str(tmp_path / "out")], capture_output=True, text=True)
-        rc, err = proc.returncode, proc.stderr
-    else:
-        rc = cosim(["run", str(system), "--out", str(tmp_path / "out")])
-        err = capsys.readouterr().err
-    assert rc == 1
-    assert "Faulty.fmu" in err and "t=0.5" in err and status in err and "Traceback" not in err
-    tr = pd.read_csv(tmp_path / "out" / "trace.csv")
-    np.testing.assert_allclose(tr["time"], T[:6])
-    np.testing.assert_allclose(tr["f.y"], T[:6])  # y = t up to the failure
+    assert cosim(["run", str(system), "--out", str(tmp_path / "out")]) == 0
+    assert "terminated by FMU f at t=" in capsys.readouterr().out
     meta = json.loads((tmp_path / "out" / "trace.meta.json").read_text())
-    assert meta["completed"] is False
+    assert meta["completed"] is False and meta["ended"].startswith("terminated by FMU f")
+    tr = pd.read_csv(tmp_path / "out" / "trace.csv")
+    np.testing.assert_allclose(tr["f.y"][:6], T[:6])
 
 
 def test_every_fmu_is_freed_after_a_failure(small_fmus):
-    f = load_fmu("f", small_fmus["Faulty"], {"t_fail": 0.3})
+    from master import PythonSlave
+
+    class Breaks(PythonSlave):
+        def get_outputs(self):
+            return {}
+
+        def do_step(self, t, h):
+            if t >= 0.3 - 1e-12:
+                raise RuntimeError("slave broke")
+
+    f = load_fmu("f", small_fmus["Faulty"])
     clk = load_fmu("clk", small_fmus["Clock"])
-    with pytest.raises(MasterError) as e:
-        run(System([f, clk], []), Settings(stop_time=1.0, step=H))
+    with pytest.raises(MasterError, match="component 'b' failed at t=0.3: RuntimeError: "
+                                          "slave broke") as e:
+        run(System([f, clk, Breaks("b")], []), Settings(stop_time=1.0, step=H))
     assert len(e.value.result.trace) == 4
     for c in (f, clk):
         assert c._slave is None and c._unzipdir is None
+    f = load_fmu("f", small_fmus["Faulty"], {"t_fail": 0.3})
+    res = run(System([f], []), Settings(stop_time=1.0, step=H))
+    assert res.ended == "terminated by FMU f at t=0.3" and f._slave is None
 
 
-def test_a_communication_step_the_fmu_rejects(small_fmus):
-    f = load_fmu("f", small_fmus["Faulty"], {"h_ok": 0.05})
-    with pytest.raises(FMUError, match=r"Faulty.fmu.*discard.*t=0\b"):
-        run(System([f], []), Settings(stop_time=1.0, step=H))
-    f = load_fmu("f", small_fmus["Faulty"], {"h_ok": 0.05})
-    res = run(System([f], []), Settings(stop_time=0.2, step=0.05))
-    np.testing.assert_allclose(res.trace["f.y"], [0, 0.05, 0.1, 0.15, 0.2], atol=1e-15)
-
-
-@pytest.mark.parametrize("fmu, kind", [("Clock", "ModelExchange"),
-                                       ("Array3", "ScheduledExecution")])
-def test_fmu_without_co_simulation_is_refused(tmp_path, small_fmus, fmu, kind):
-    """A built FMU with its CoSimulation element turned into Model Exchange (FMI 2) or
-    Scheduled Execution (FMI 3)."""
-    if fmu not in small_fmus:
+def test_an_fmu_with_only_scheduled_execution_is_refused(tmp_path, small_fmus):
+    """A built FMI 3 FMU with its CoSimulation element turned into Scheduled Execution."""
+    if "Array3" not in small_fmus:
         pytest.skip("pythonfmu3 is not installed")
-    src, dst = small_fmus[fmu], tmp_path / f"{fmu}{kind}.fmu"
+    src, dst = small_fmus["Array3"], tmp_path / "Array3SE.fmu"
     with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
         for item in zin.infolist():
             data = zin.read(item.filename)
@@ -236,11 +224,11 @@ def test_fmu_without_co_simulation_is_refused(tmp_path, small_fmus, fmu, kind):
                 start = text.index("<CoSimulation")
                 close = text.find("</CoSimulation>")
                 end = close + len("</CoSimulation>") if close >= 0 else text.index(">", start) + 1
-                text = text[:start] + f'<{kind} modelIdentifier="{fmu}"/>' + text[end:]
+                text = text[:start] + '<ScheduledExecution modelIdentifier="Array3"/>' + text[end:]
                 data = text.encode()
             zout.writestr(item, data)
-    label = {"ModelExchange": "Model Exchange", "ScheduledExecution": "Scheduled Execution"}
-    with pytest.raises(FMUError, match=f"no Co-Simulation interface.*{label[kind]}"):
+    with pytest.raises(FMUError, match="offers scheduled execution; expected co-simulation or "
+                                       "model-exchange"):
         load_fmu("x", dst)
 
 

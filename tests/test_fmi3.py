@@ -48,7 +48,7 @@ def test_fmi3_fmu_matches_closed_form_and_feeds_an_fmi2_fmu(decay3, quarter_car_
     k = np.arange(11)
     np.testing.assert_allclose(res.trace["d.y"], 3 * (1 - 0.9 ** k), rtol=1e-12)
     assert res.trace["d.n"].tolist() == list(range(11))
-    assert type(d).__name__ == "FMI3Component" and d.outputs["n"].type == "integer"
+    assert type(d).__name__ == "FMI3Slave" and d.outputs["n"].type == "integer"
     assert abs(res.trace["plant.x3"].iloc[-1]) > 0  # the force reached the FMI 2 plant
 
 

@@ -199,7 +199,7 @@ def test_bad_ssd_is_reported(tmp_path, small_fmus, capsys, edit, message):
 
 def test_integer_and_real_bindings_survive_the_round_trip(tmp_path, small_fmus, capsys):
     """Faulty with t_fail = 0.3 (Real) and mode = 0 (Integer) bound in the SSP: the run from
-    the archive discards at t = 0.3, keeping its trace up to there."""
+    the archive ends at t = 0.3 (pythonfmu's discard says terminated), its trace up to there."""
     shutil.copy(small_fmus["Faulty"], tmp_path / "Faulty.fmu")
     (tmp_path / "s.toml").write_text('[experiment]\nstop_time = 1.0\nstep = 0.1\n'
                                      '[components.f]\nfmu = "Faulty.fmu"\n'
@@ -208,8 +208,8 @@ def test_integer_and_real_bindings_survive_the_round_trip(tmp_path, small_fmus, 
     (mode,) = [p for p in read_ssd(str(tmp_path / "s.ssp")).system.elements[0]
                .parameterBindings[0].parameterValues[0].parameters if p.name == "mode"]
     assert mode.type == "Integer" and mode.value == "0"
-    assert cosim(["run", str(tmp_path / "s.ssp"), "--out", str(tmp_path / "out")]) == 1
-    assert "t=0.3" in capsys.readouterr().err
+    assert cosim(["run", str(tmp_path / "s.ssp"), "--out", str(tmp_path / "out")]) == 0
+    assert "terminated by FMU f at t=0.3" in capsys.readouterr().out
     np.testing.assert_allclose(pd.read_csv(tmp_path / "out" / "trace.csv")["f.y"],
                                [0, 0.1, 0.2, 0.3], atol=1e-12)
     (tmp_path / "bad.toml").write_text('[components.f]\nfmu = "Faulty.fmu"\n'

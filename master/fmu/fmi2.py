@@ -1,0 +1,97 @@
+"""FMI 2.0 components over fmpy's :class:`fmpy.fmi2.FMU2Slave` and :class:`fmpy.fmi2.FMU2Model`.
+
+The FMU's log messages reach :meth:`FMUComponent._on_log` through fmpy's logger proxy (which
+formats the variadic message in C).
+"""
+
+from __future__ import annotations
+
+from ctypes import byref
+
+from fmpy import fmi2
+from fmpy.fmi1 import FMICallException
+
+from master.fmu.access import accessor
+from master.fmu.base import FMUComponent
+from master.fmu.exchange import ModelExchange
+
+
+class FMI2Component(FMUComponent):
+    """What FMI 2.0 Co-Simulation and Model Exchange share."""
+
+    enumeration_suffix = "Integer"
+    _fmpy_class = fmi2.FMU2Slave
+
+    def _model_identifier(self) -> str:
+        md = self.md.coSimulation if self.interface == "CoSimulation" else self.md.modelExchange
+        return md.modelIdentifier
+
+    def _instantiate(self):
+        def logger(env, instance, status, category, message):
+            self._on_log(status, category, message)
+
+        callbacks = fmi2.fmi2CallbackFunctions()
+        self._logger = fmi2.fmi2CallbackLoggerTYPE(logger)
+        callbacks.logger = self._logger
+        callbacks.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmi2.calloc)
+        callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmi2.free)
+        from fmpy.logging import addLoggerProxy
+
+        addLoggerProxy(byref(callbacks))
+        self._callbacks = callbacks  # keep the C callbacks alive as long as the instance
+        slave = self._fmpy_class(guid=self.md.guid, unzipDirectory=self._unzipdir,
+                                 modelIdentifier=self._model_identifier(),
+                                 instanceName=self.name)
+        slave.instantiate(callbacks=callbacks, loggingOn=self.fmu_log)
+        return slave
+
+    def _initialize(self, t0: float) -> None:
+        self._call("fmi2SetupExperiment", self._slave.setupExperiment, startTime=t0)
+        self._call("fmi2EnterInitializationMode", self._slave.enterInitializationMode)
+        self._call("fmi2ExitInitializationMode", self._slave.exitInitializationMode)
+
+    def _accessor(self, suffix, vrs, n, write):
+        return accessor(self._slave, "fmi2", suffix, vrs, n, write, n_values=False,
+                        label=self.name)
+
+
+class FMI2Slave(FMI2Component):
+    """An FMI 2.0 Co-Simulation FMU.
+
+    ``fmi2DoStep`` returning ``fmi2Discard`` with ``fmi2Terminated`` true is the FMU ending
+    the simulation itself: :meth:`do_step` returns ``fmi2LastSuccessfulTime``.
+    """
+
+    interface = "CoSimulation"
+
+    def _step(self, t: float, h: float) -> float | None:
+        s = self._slave
+        try:
+            s.fmi2DoStep(s.component, t, h, fmi2.fmi2True)
+        except FMICallException as e:
+            if getattr(e, "status", None) == fmi2.fmi2Discard and self._terminated():
+                try:
+                    return s.getRealStatus(fmi2.fmi2LastSuccessfulTime)
+                except FMICallException:
+                    return t
+            raise self.failure(str(e).rstrip(".")) from None
+        return None
+
+    def _terminated(self) -> bool:
+        try:
+            return self._slave.getBooleanStatus(fmi2.fmi2Terminated)
+        except FMICallException:
+            return False
+
+
+class FMI2Model(ModelExchange, FMI2Component):
+    """An FMI 2.0 Model Exchange FMU, integrated within each communication step."""
+
+    _fmpy_class = fmi2.FMU2Model
+
+    def _update_discrete(self):
+        return self._slave.newDiscreteStates()
+
+    @property
+    def _derivatives(self):
+        return self._slave.getDerivatives
