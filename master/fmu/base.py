@@ -180,16 +180,22 @@ class FMUComponent(Component):
             writers = self._writers[key] = [
                 (self._accessor(s, vrs, n, write=True), names, slots)
                 for (s, vrs, n, slots), names in zip(plan.groups, plan.members)]
-        for write, names, slots in writers:
-            write([values[n] for n in names], slots)
+        try:
+            for write, names, slots in writers:
+                write([values[n] for n in names], slots)
+        except FMICallException as e:
+            raise self.failure(str(e).rstrip(".")) from None
 
     def get_outputs(self) -> dict[str, Value]:
         """Every output (and watched variable), aliases each with its value."""
         out: dict[str, Value] = {}
-        for read, names, slots in self._readers:
-            values = read()
-            for n, s in zip(names, slots):
-                out[n] = values[s]
+        try:
+            for read, names, slots in self._readers:
+                values = read()
+                for n, s in zip(names, slots):
+                    out[n] = values[s]
+        except FMICallException as e:
+            raise self.failure(str(e).rstrip(".")) from None
         return out
 
     def do_step(self, t: float, h: float) -> float | None:
