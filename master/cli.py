@@ -1,5 +1,5 @@
 """``cosim``: the generic master's command line (run a system file or an SSP, export an
-SSP, compare traces).
+SSP, compare traces and other tools' results, convert traces).
 
 User errors print one message and exit 1 without a traceback.
 """
@@ -50,10 +50,38 @@ def _export(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from master.compare import compare_traces, format_report
 
+    mapping = {}
+    for item in args.map or []:
+        ref, eq, cand = item.partition("=")
+        if not eq or not ref or not cand:
+            raise ValueError(f"--map {item!r} is malformed; expected REF=CAND")
+        mapping[ref] = cand
     report = compare_traces(args.reference, args.candidate, rtol=args.rtol, atol=args.atol,
-                            variables=args.vars)
+                            variables=args.vars, mapping=mapping, plot_dir=args.plot)
     print(format_report(report))
     return 0 if report.passed else 1
+
+
+def _convert(args: argparse.Namespace) -> int:
+    from master.results import read_result, strip_prefix, write_mat
+
+    df = read_result(args.trace)
+    if args.strip_prefix:
+        df = strip_prefix(df, args.strip_prefix)
+    out = Path(args.out) if args.out else Path(args.trace).with_suffix(f".{args.to}")
+    if out.resolve() == Path(args.trace).resolve():
+        raise ValueError(f"--out {str(out)!r} is the input trace; name another file")
+    if args.to == "mat":
+        write_mat(df, out)
+    else:
+        from master.trace import TraceWriter
+
+        w = TraceWriter(list(df.columns[1:]), out)
+        for row in df.itertuples(index=False):
+            w.append(row[0], list(row[1:]))
+        w.close()
+    print(f"{args.to}: {out} ({len(df.columns) - 1} signals, {len(df)} rows)")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -88,8 +116,21 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--rtol", type=float, default=0.1,
                    help="band half-width relative to the signal range (default 0.1)")
     c.add_argument("--atol", type=float, default=0.0, help="extra absolute band half-width")
-    c.add_argument("--vars", nargs="+", help="signals to compare (default: all common)")
+    c.add_argument("--vars", nargs="+", help="signals to compare (default: all of the "
+                                             "reference)")
+    c.add_argument("--map", action="append", metavar="REF=CAND",
+                   help="compare reference signal REF with candidate signal CAND (repeatable)")
+    c.add_argument("--plot", metavar="DIR", help="draw each failing signal's band into DIR")
     c.set_defaults(func=_compare)
+    v = sub.add_parser("convert", help="write a trace as MATLAB .mat or plain-named CSV",
+                       description="Convert TRACE (CSV, Parquet or .mat) for other tools.")
+    v.add_argument("trace")
+    v.add_argument("--to", required=True, choices=["mat", "csv"])
+    v.add_argument("--strip-prefix", metavar="COMP",
+                   help="keep only COMP's signals, named without 'COMP.'")
+    v.add_argument("--out", metavar="FILE", help="output file (default: TRACE with the new "
+                                                 "suffix)")
+    v.set_defaults(func=_convert)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

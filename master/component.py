@@ -97,7 +97,11 @@ class Component(ABC):
         return self.outputs
 
     def watch(self, names: list[str]) -> None:
-        """Make :meth:`get_outputs` also return these :attr:`readable` non-outputs."""
+        """Make :meth:`get_outputs` also return these :attr:`readable` non-outputs (a plain
+        component has none: it refuses any)."""
+        if names:
+            raise ValueError(f"component {self.name!r} can only record its outputs; got "
+                             f"{list(names)}")
 
     def alias_key(self, port: str) -> object:
         """Ports with equal keys are one variable (an FMU's aliases); default the name."""

@@ -3,8 +3,6 @@ own simulate_fmu, CSV inputs, FMI 3 arrays beside FMI 2, and FMUs that fail."""
 
 import json
 import shutil
-import subprocess
-import sys
 import zipfile
 
 import numpy as np

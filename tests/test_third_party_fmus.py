@@ -50,7 +50,7 @@ def ball(t, g=9.81, e=0.7, h0=1.0):
 def test_aliases_each_get_their_value_in_closed_form(cfmus, probe):
     fmu = load_fmu("m", cfmus[probe, CS_ME], {"u": 1.0, "k": 2.0})
     alias = "x_copy" if probe == "probe2" else "x_alias"
-    record = [f"m.x", f"m.{alias}", "m.h", "m.v"]
+    record = ["m.x", f"m.{alias}", "m.h", "m.v"]
     if probe == "probe2":
         record += ["m.x_local", "m.bounces", "m.bounce_count", "m.k_alias"]
     res = run(System([fmu]), Settings(stop_time=2.0, step=0.01, record=record))
