@@ -1,36 +1,58 @@
-"""Plant FMU stepped 10,000 times by the master vs by fmpy's own simulate_fmu, same FMU.
+"""The master against fmpy's own ``simulate_fmu`` on the same FMU, steps and output grid.
 
-Prints both wall times and their ratio. Run: ``python benchmarks/master_vs_fmpy.py``.
+Two FMUs: ``Probe2``, a light compiled C FMU (the test FMU of ``tests/c_fmus``: three states,
+11 outputs, so the per-step bookkeeping of the master is what is measured), and the shipped
+pythonfmu ``QuarterCar`` (whose Python model dominates). Both record every output in memory
+(no trace file), best of 3. Prints the wall times and the ratio master / simulate_fmu.
+
+Run: ``python benchmarks/master_vs_fmpy.py``.
 """
 
+import sys
+import tempfile
 import time
+from pathlib import Path
 
-from fmpy import simulate_fmu
+from fmpy import read_model_description, simulate_fmu
 
-from fmu_models import cached_fmu
-from master import Settings, System, load_fmu, run
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from cfmu import build_c_fmu  # noqa: E402
+
+from fmu_models import cached_fmu  # noqa: E402
+from master import Settings, System, load_fmu, run  # noqa: E402
 
 N, H = 10_000, 0.001
 
 
-def main() -> None:
-    fmu = str(cached_fmu("QuarterCar"))
-    start = {"w": 0.05, "u": 10.0}
+def best_of_3(fmu: str, start: dict) -> tuple[float, float]:
+    outputs = [v.name for v in read_model_description(fmu).modelVariables
+               if v.causality == "output"]
     rows = []
     for _ in range(3):
         t0 = time.perf_counter()
-        simulate_fmu(fmu, stop_time=N * H, step_size=H, output_interval=H, start_values=start)
+        simulate_fmu(fmu, stop_time=N * H, step_size=H, output_interval=H, start_values=start,
+                     output=outputs, fmi_type="CoSimulation")
         t_fmpy = time.perf_counter() - t0
         t0 = time.perf_counter()
-        run(System([load_fmu("plant", fmu, start)]), Settings(stop_time=N * H, step=H,
-                                                               progress=False))
+        run(System([load_fmu("m", fmu, start)]), Settings(stop_time=N * H, step=H,
+                                                          progress=False))
         t_master = time.perf_counter() - t0
         rows.append((t_master, t_fmpy))
-    t_master, t_fmpy = min(r[0] for r in rows), min(r[1] for r in rows)
-    print(f"{N} steps of {H} s (best of 3)")
-    print(f"  master        {t_master:8.3f} s  ({1e6 * t_master / N:6.1f} us/step)")
-    print(f"  simulate_fmu  {t_fmpy:8.3f} s  ({1e6 * t_fmpy / N:6.1f} us/step)")
-    print(f"  ratio master / simulate_fmu = {t_master / t_fmpy:.2f}")
+    return min(r[0] for r in rows), min(r[1] for r in rows)
+
+
+def main() -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        probe = str(build_c_fmu("probe2", Path(tmp), ("CoSimulation",)))
+        cases = [("Probe2 (C)", probe, {"u": 1.0}),
+                 ("QuarterCar (pythonfmu)", str(cached_fmu("QuarterCar")),
+                  {"w": 0.05, "u": 10.0})]
+        print(f"{N} steps of {H} s, every output recorded in memory (best of 3)")
+        print(f"{'FMU':<24}{'master':>10}{'simulate_fmu':>14}{'ratio':>8}")
+        for label, fmu, start in cases:
+            t_master, t_fmpy = best_of_3(fmu, start)
+            print(f"{label:<24}{t_master:9.3f}s{t_fmpy:13.3f}s{t_master / t_fmpy:8.2f}")
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ Every component is terminated and freed in ``finally``, whatever happens.
 from __future__ import annotations
 
 import math
+import operator
 import os
 import sys
 import time as _time
@@ -165,8 +166,12 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
         comp.watch([v for c, v in record_idx if c == name and v not in comp.outputs])
     feeds = {n: [(c.source.component, c.source.variable, c.target.variable)
                  for c in system.inputs_of(n)] for n in comps}
-    real_outputs = {n: [p for p, port in c.outputs.items() if port.type == "real"]
-                    for n, c in comps.items()}
+    real_outputs = {}
+    for n, c in comps.items():
+        reals = [p for p, port in c.outputs.items() if port.type == "real"]
+        if reals:
+            pick = operator.itemgetter(*reals)
+            real_outputs[n] = (reals, pick if len(reals) > 1 else lambda d, p=pick: (p(d),))
     writer = TraceWriter(record, out_csv, [comps[c].readable[v].type for c, v in record_idx])
     timed = _Timed(comps)
     values: dict[str, dict[str, Value]] = {}
@@ -175,24 +180,46 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
     ended = "completed"
     h, t0 = settings.step, settings.start_time
 
+    clock, total = _time.perf_counter, timed.total
+    getters = {n: c.get_outputs for n, c in comps.items()}
+    steppers = {n: c.do_step for n, c in comps.items()}
+    by_component = [(c, [v for cc, v in record_idx if cc == c]) for c in comps]
+    row_parts = [(c, operator.itemgetter(*vs)) for c, vs in by_component if vs]
+    singles = {c for c, vs in by_component if len(vs) == 1}
+
     def gather(name: str) -> dict[str, Value]:
         return {dst: values[src][var] for src, var, dst in feeds[name]}
 
     def refresh(name: str, at: float) -> None:
-        out = timed(name, comps[name].get_outputs)
-        for var in real_outputs[name]:
-            v = out[var]
-            if not math.isfinite(v):
-                raise StepError(f"component {name!r} output {var!r} is {v} at t={at:g}",
-                                name, at)
+        timed.current = name
+        t_call = clock()
+        out = getters[name]()
+        total[name] += clock() - t_call
+        reals = real_outputs.get(name)
+        # one C-level sum over the reals; only when it is not finite look for the culprit
+        if reals and not math.isfinite(sum(reals[1](out))):
+            for var in reals[0]:
+                v = out[var]
+                if not math.isfinite(v):
+                    raise StepError(f"component {name!r} output {var!r} is {v} at t={at:g}",
+                                    name, at)
         values[name] = out
 
     def step(name: str, at: float) -> float | None:
-        reached = timed(name, comps[name].do_step, at, h)
+        timed.current = name
+        t_call = clock()
+        reached = steppers[name](at, h)
+        total[name] += clock() - t_call
         return None if reached is None else float(reached)
 
     def record_row(at: float) -> None:
-        writer.append(at, [values[c][v] for c, v in record_idx])
+        row = []
+        for c, get in row_parts:
+            if c in singles:
+                row.append(get(values[c]))
+            else:
+                row.extend(get(values[c]))
+        writer.append(at, row)
 
     progress = _progress(settings)
     try:
@@ -210,7 +237,7 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
             stops: list[tuple[float, str]] = []
             if settings.algorithm == "jacobi":
                 for name, comp in comps.items():
-                    if not comp.feedthrough:
+                    if feeds[name] and not comp.feedthrough:
                         timed(name, comp.set_inputs, gather(name))
                 for name in comps:
                     reached = step(name, t)
@@ -221,7 +248,7 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
             else:
                 for name in order:
                     comp = comps[name]
-                    if not comp.feedthrough:
+                    if feeds[name] and not comp.feedthrough:
                         timed(name, comp.set_inputs, gather(name))
                     reached = step(name, t)
                     refresh(name, t + h)

@@ -2,13 +2,16 @@
 
 fmpy's ``getReal(vrs)`` builds its ctypes arrays on every call. In a co-simulation loop the same
 value references are read at every communication point, so the arrays are built once here
-and fmpy's bound function (``fmu.fmi2GetReal``, which checks the status) is called with them.
+and the ctypes function fmpy loaded (with fmpy's argument types) is called with them; its
+status is checked here as fmpy's wrapper would, raising fmpy's ``FMICallException``.
 """
 
 from __future__ import annotations
 
 import ctypes
 from collections.abc import Callable
+
+from fmpy.fmi1 import FMICallException
 
 from master.errors import StepError
 from master.fmu.variables import INT_RANGES
@@ -48,7 +51,7 @@ def accessor(fmu, prefix: str, suffix: str, vrs: list[int], n: int, write: bool,
     vr = (ctypes.c_uint * len(vrs))(*vrs)
     nvr = len(vrs)
     comp = fmu.component
-    fn = getattr(fmu, f"{prefix}{'Set' if write else 'Get'}{suffix}")
+    fn = checked(fmu, f"{prefix}{'Set' if write else 'Get'}{suffix}")
     if suffix == "Binary":
         return _binary(fn, comp, vr, nvr, n, write)
     ctype = ctypes.c_bool if (prefix, suffix) == ("fmi3", "Boolean") else CTYPES[suffix]
@@ -95,6 +98,21 @@ def accessor(fmu, prefix: str, suffix: str, vrs: list[int], n: int, write: bool,
             buf[s] = v
         fn(comp, vr, nvr, buf, *extra)
     return write_values
+
+
+def checked(fmu, name: str) -> Callable:
+    """fmpy's loaded function ``name`` with the status check of fmpy's own wrapper (a status
+    above warning raises ``FMICallException``); fmpy's wrapper where its table is absent."""
+    raw = getattr(fmu, "_functions", {}).get(name)
+    if raw is None:
+        return getattr(fmu, name)
+
+    def call(*args):
+        status = raw(*args)
+        if status > 1:
+            raise FMICallException(function=name, status=status)
+        return status
+    return call
 
 
 def _binary(fn, comp, vr, nvr: int, n: int, write: bool) -> Callable:

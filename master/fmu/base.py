@@ -8,11 +8,13 @@ Exchange integration in :mod:`master.fmu.exchange`.
 from __future__ import annotations
 
 import math
+import operator
 import os
 import shutil
 import sys
 from collections import deque
 from collections.abc import Callable, Mapping
+from itertools import chain
 from pathlib import Path
 
 from fmpy import extract
@@ -159,8 +161,11 @@ class FMUComponent(Component):
         except Exception as e:  # noqa: BLE001 - fmpy raises plain exceptions for bad archives
             raise FMUError(f"FMU {self.label} cannot be extracted: {e}") from None
         self._slave = self._call("instantiate", self._instantiate)
-        self._readers = [(self._accessor(s, vrs, n, write=False), names, slots) for
-                         (s, vrs, n, slots), names in self._read_plan()]
+        self._readers = [(self._accessor(s, vrs, n, write=False), names,
+                          operator.itemgetter(*slots) if len(slots) > 1 else
+                          (lambda values, i=slots[0]: (values[i],)))
+                         for (s, vrs, n, slots), names in self._read_plan()]
+        self._read_names = [n for _, names, _ in self._readers for n in names]
         if self.start_values:
             self.set_inputs(self.start_values)
         self._initialize(t0)
@@ -188,15 +193,11 @@ class FMUComponent(Component):
 
     def get_outputs(self) -> dict[str, Value]:
         """Every output (and watched variable), aliases each with its value."""
-        out: dict[str, Value] = {}
         try:
-            for read, names, slots in self._readers:
-                values = read()
-                for n, s in zip(names, slots):
-                    out[n] = values[s]
+            return dict(zip(self._read_names, chain.from_iterable(
+                pick(read()) for read, _, pick in self._readers)))
         except FMICallException as e:
             raise self.failure(str(e).rstrip(".")) from None
-        return out
 
     def do_step(self, t: float, h: float) -> float | None:
         """Advance from ``t`` to ``t + h``; the time reached when the FMU ended the

@@ -11,7 +11,7 @@ from ctypes import byref
 from fmpy import fmi2
 from fmpy.fmi1 import FMICallException
 
-from master.fmu.access import accessor
+from master.fmu.access import accessor, checked
 from master.fmu.base import FMUComponent
 from master.fmu.exchange import ModelExchange
 
@@ -64,10 +64,15 @@ class FMI2Slave(FMI2Component):
 
     interface = "CoSimulation"
 
+    def _instantiate(self):
+        slave = super()._instantiate()
+        self._do_step = checked(slave, "fmi2DoStep")
+        return slave
+
     def _step(self, t: float, h: float) -> float | None:
         s = self._slave
         try:
-            s.fmi2DoStep(s.component, t, h, fmi2.fmi2True)
+            self._do_step(s.component, t, h, fmi2.fmi2True)
         except FMICallException as e:
             if getattr(e, "status", None) == fmi2.fmi2Discard and self._terminated():
                 try:
