@@ -136,3 +136,21 @@ def test_wall_time_is_reported_per_component():
     a, b = Integrator("a"), Integrator("b")
     res = run(System([a, b], [("b.x", "a.u"), ("a.x", "b.u")]), Settings(stop_time=1, step=0.1))
     assert set(res.wall_time) == {"a", "b"} and all(t >= 0 for t in res.wall_time.values())
+
+
+def test_a_feedthrough_component_feeding_itself_is_an_algebraic_loop():
+    class Echo(PythonSlave):
+        feedthrough = True
+
+        def __init__(self, name):
+            super().__init__(name, inputs=["u"], outputs=["y"])
+
+        def get_outputs(self):
+            return {"y": self.u["u"]}
+
+        def do_step(self, t, h):
+            pass
+
+    with pytest.raises(ConfigurationError, match="algebraic loop: feedthrough component 'e' "
+                                                 "feeds its own input"):
+        System([Echo("e")], [("e.y", "e.u")])

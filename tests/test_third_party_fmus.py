@@ -3,6 +3,7 @@ Exchange) with aliases, every variable type, a state event, a time event and a t
 request, compiled here from the sources in ``tests/c_fmus``."""
 
 import json
+import shutil
 
 import numpy as np
 import pandas as pd
@@ -105,7 +106,7 @@ def test_start_values_of_the_wrong_type_are_refused_before_the_run(cfmus):
 def test_every_type_end_to_end_from_csv_to_trace_and_parquet(tmp_path, cfmus):
     """Extreme 64-bit integers, a quoted string with a comma, a binary and an enumeration fed
     from an input CSV come back unchanged: in the trace CSV, read exactly, and in Parquet."""
-    shutil_copy(cfmus["probe3", CS_ME], tmp_path / "p3.fmu")
+    shutil.copy(cfmus["probe3", CS_ME], tmp_path / "p3.fmu")
     ints = ["int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64"]
     lo = [-128, 0, -32768, 0, -2**31, 0, -9223372036854775808, 0]
     hi = [127, 255, 32767, 65535, 2**31 - 1, 2**32 - 1, 9223372036854775807,
@@ -145,12 +146,6 @@ fmu = "p3.fmu"
         np.testing.assert_allclose(df["p.f32_out"], [0.0, 1.0, 2.5])
 
 
-def shutil_copy(src, dst):
-    import shutil
-
-    shutil.copy(src, dst)
-
-
 def test_a_connection_between_incompatible_types_is_refused_naming_both_ends(cfmus):
     a, b = load_fmu("a", cfmus["probe3", CS_ME]), load_fmu("b", cfmus["probe3", CS_ME])
     with pytest.raises(ConfigurationError, match=r"connection a.s_out -> b.u joins an output "
@@ -162,7 +157,7 @@ def test_a_connection_between_incompatible_types_is_refused_naming_both_ends(cfm
 @pytest.mark.parametrize("iface", ["co-simulation", "model-exchange"])
 def test_termination_requested_by_the_fmu_ends_the_run_cleanly(tmp_path, cfmus, capsys, probe,
                                                                iface):
-    shutil_copy(cfmus[probe, CS_ME], tmp_path / "p.fmu")
+    shutil.copy(cfmus[probe, CS_ME], tmp_path / "p.fmu")
     (tmp_path / "s.toml").write_text(f"""
 [experiment]
 stop_time = 2.0
@@ -268,7 +263,7 @@ def test_an_fmu_offering_both_uses_co_simulation_unless_told(cfmus):
 @pytest.mark.parametrize("probe", ["probe2", "probe3"])
 def test_a_failure_ends_with_the_fmus_own_log_lines(tmp_path, cfmus, capsys, probe):
     """k = -1 is of the right type, so only the FMU can refuse it, and it logs why."""
-    shutil_copy(cfmus[probe, CS_ME], tmp_path / "p.fmu")
+    shutil.copy(cfmus[probe, CS_ME], tmp_path / "p.fmu")
     (tmp_path / "s.toml").write_text('[experiment]\nstop_time = 1.0\nstep = 0.1\n'
                                      '[components.p]\nfmu = "p.fmu"\n'
                                      'parameters = { k = -1.0 }\n')
@@ -282,7 +277,7 @@ def test_a_failure_ends_with_the_fmus_own_log_lines(tmp_path, cfmus, capsys, pro
 
 
 def test_fmu_log_shows_every_line(tmp_path, cfmus, capsys):
-    shutil_copy(cfmus["probe2", CS_ME], tmp_path / "p.fmu")
+    shutil.copy(cfmus["probe2", CS_ME], tmp_path / "p.fmu")
     (tmp_path / "s.toml").write_text('[experiment]\nstop_time = 0.2\nstep = 0.1\n'
                                      '[components.p]\nfmu = "p.fmu"\n'
                                      'parameters = { t_term = 0.1 }\n')
