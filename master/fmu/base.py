@@ -22,7 +22,14 @@ from fmpy.fmi1 import FMICallException
 
 from master.component import Component, Port, Value
 from master.errors import ConfigurationError, FMUError
-from master.fmu.variables import Element, Plan, alias_conflicts, check_value, make_plan
+from master.fmu.variables import (
+    Element,
+    Plan,
+    alias_conflicts,
+    check_value,
+    elements_of,
+    make_plan,
+)
 
 #: How many of an FMU's log lines a failure message quotes.
 LOG_TAIL = 5
@@ -70,8 +77,6 @@ class FMUComponent(Component):
     def __init__(self, name: str, path: str | os.PathLike, model_description,
                  start_values: Mapping[str, Value] | None = None, fmu_log: bool = False):
         super().__init__(name)
-        from master.fmu.variables import elements_of
-
         self.path = Path(path)
         self.md = model_description
         self.label = f"{name} ({self.path.name})"

@@ -96,15 +96,12 @@ class Plan:
 
     Attributes
     ----------
-    names : list of str
-        The port names, in the order given.
     groups : list of (suffix, vrs, n_values, slots)
         ``slots[i]`` is the position in the accessor's flat values of ``names_of_group[i]``.
     members : list of list of str
         Names of each group, in slot order.
     """
 
-    names: list[str]
     groups: list[tuple[str, list[int], int, list[int]]]
     members: list[list[str]]
 
@@ -134,7 +131,7 @@ def make_plan(elements: dict[str, Element], names: list[str], whole: bool = Fals
                         f"({size} elements), got {len(have)}")
         groups.append((suffix, list(sizes), offset, slots))
         members.append(member[suffix])
-    return Plan(list(names), groups, members)
+    return Plan(groups, members)
 
 
 def alias_conflicts(elements: dict[str, Element], names, what: str, label: str) -> list[str]:
