@@ -12,9 +12,11 @@ outputs at ``t`` depend on its inputs at ``t``, so ``get_outputs()`` called afte
 
 from __future__ import annotations
 
+import operator
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 #: Types a connection can carry: an output feeds an input of the same type, an integer also
 #: feeds a real.
@@ -45,6 +47,14 @@ class Port:
 
 
 Value = float | int | bool | str | bytes
+
+
+def tuple_getter(keys: list) -> Callable[[Any], tuple]:
+    """``operator.itemgetter`` that returns a tuple for one key too."""
+    if len(keys) == 1:
+        key = keys[0]
+        return lambda obj: (obj[key],)
+    return operator.itemgetter(*keys)
 
 
 class Component(ABC):

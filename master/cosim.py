@@ -18,7 +18,6 @@ Every component is terminated and freed in ``finally``, whatever happens.
 from __future__ import annotations
 
 import math
-import operator
 import os
 import sys
 import time as _time
@@ -27,7 +26,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from master.component import Value
+from master.component import Value, tuple_getter
 from master.errors import ConfigurationError, MasterError, StepError
 from master.system import System
 from master.trace import TraceWriter, write_parquet
@@ -170,8 +169,7 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
     for n, c in comps.items():
         reals = [p for p, port in c.outputs.items() if port.type == "real"]
         if reals:
-            pick = operator.itemgetter(*reals)
-            real_outputs[n] = (reals, pick if len(reals) > 1 else lambda d, p=pick: (p(d),))
+            real_outputs[n] = (reals, tuple_getter(reals))
     writer = TraceWriter(record, out_csv, [comps[c].readable[v].type for c, v in record_idx])
     timed = _Timed(comps)
     values: dict[str, dict[str, Value]] = {}
@@ -184,8 +182,7 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
     getters = {n: c.get_outputs for n, c in comps.items()}
     steppers = {n: c.do_step for n, c in comps.items()}
     by_component = [(c, [v for cc, v in record_idx if cc == c]) for c in comps]
-    row_parts = [(c, operator.itemgetter(*vs)) for c, vs in by_component if vs]
-    singles = {c for c, vs in by_component if len(vs) == 1}
+    row_parts = [(c, tuple_getter(vs)) for c, vs in by_component if vs]
 
     def gather(name: str) -> dict[str, Value]:
         return {dst: values[src][var] for src, var, dst in feeds[name]}
@@ -215,10 +212,7 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
     def record_row(at: float) -> None:
         row = []
         for c, get in row_parts:
-            if c in singles:
-                row.append(get(values[c]))
-            else:
-                row.extend(get(values[c]))
+            row.extend(get(values[c]))
         writer.append(at, row)
 
     progress = _progress(settings)

@@ -8,7 +8,6 @@ Exchange integration in :mod:`master.fmu.exchange`.
 from __future__ import annotations
 
 import math
-import operator
 import os
 import shutil
 import sys
@@ -20,7 +19,7 @@ from pathlib import Path
 from fmpy import extract
 from fmpy.fmi1 import FMICallException
 
-from master.component import Component, Port, Value
+from master.component import Component, Port, Value, tuple_getter
 from master.errors import ConfigurationError, FMUError
 from master.fmu.variables import (
     Element,
@@ -166,9 +165,7 @@ class FMUComponent(Component):
         except Exception as e:  # noqa: BLE001 - fmpy raises plain exceptions for bad archives
             raise FMUError(f"FMU {self.label} cannot be extracted: {e}") from None
         self._slave = self._call("instantiate", self._instantiate)
-        self._readers = [(self._accessor(s, vrs, n, write=False), names,
-                          operator.itemgetter(*slots) if len(slots) > 1 else
-                          (lambda values, i=slots[0]: (values[i],)))
+        self._readers = [(self._accessor(s, vrs, n, write=False), names, tuple_getter(slots))
                          for (s, vrs, n, slots), names in self._read_plan()]
         self._read_names = [n for _, names, _ in self._readers for n in names]
         if self.start_values:

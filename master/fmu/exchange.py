@@ -69,10 +69,12 @@ class ModelExchange:
         self.solver_name, self.rtol, self.max_step = solver, float(rtol), max_step
         self._discrete_inputs = {n for n, el in self.elements.items()
                                  if el.causality == "input" and el.variability != "continuous"}
+        self._continuous = False  # in Continuous-Time Mode: discrete inputs need Event Mode
+        self._terminated_in_event = False
+        self._last_discrete: dict = {}
 
     def _initialize(self, t0: float) -> None:
         super()._initialize(t0)
-        self._continuous = False
         self._clock = t0
         try:
             if self._event_iteration():
@@ -116,7 +118,7 @@ class ModelExchange:
         """Set inputs; a change of a discrete input is an event (FMI: set in Event Mode)."""
         changed = [n for n in self._discrete_inputs.intersection(values)
                    if self._last_discrete.get(n) != values[n]]
-        if not changed or not getattr(self, "_continuous", False):
+        if not changed or not self._continuous:
             super().set_inputs(values)
             return
         try:
@@ -130,7 +132,7 @@ class ModelExchange:
             raise self.failure(str(e).rstrip(".")) from None
 
     def _step(self, t: float, h: float) -> float | None:
-        if getattr(self, "_terminated_in_event", False):
+        if self._terminated_in_event:
             return t
         target = t + h
         time = t
