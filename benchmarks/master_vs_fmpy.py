@@ -1,8 +1,9 @@
 """The master against fmpy's own ``simulate_fmu`` on the same FMU, steps and output grid.
 
-Two FMUs: ``Probe2``, a light compiled C FMU (the test FMU of ``tests/c_fmus``: three states,
-11 outputs, so the per-step bookkeeping of the master is what is measured), and the shipped
-pythonfmu ``QuarterCar`` (whose Python model dominates). Both record every output in memory
+Three FMUs: ``Probe2`` and ``Probe3``, light compiled C FMUs (the test FMUs of
+``tests/c_fmus``, FMI 2 with 11 outputs and FMI 3 with 24 of every type, so the per-step
+bookkeeping of the master is what is measured), and the shipped pythonfmu ``QuarterCar``
+(whose Python model dominates). Both record every output in memory
 (no trace file), best of 3. Prints the wall times and the ratio master / simulate_fmu.
 
 Run: ``python benchmarks/master_vs_fmpy.py``.
@@ -44,8 +45,10 @@ def best_of_3(fmu: str, start: dict) -> tuple[float, float]:
 
 def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
-        probe = str(build_c_fmu("probe2", Path(tmp), ("CoSimulation",)))
-        cases = [("Probe2 (C)", probe, {"u": 1.0}),
+        probe2 = str(build_c_fmu("probe2", Path(tmp), ("CoSimulation",)))
+        probe3 = str(build_c_fmu("probe3", Path(tmp), ("CoSimulation",)))
+        cases = [("Probe2 (C, FMI 2)", probe2, {"u": 1.0}),
+                 ("Probe3 (C, FMI 3)", probe3, {"u": 1.0}),
                  ("QuarterCar (pythonfmu)", str(cached_fmu("QuarterCar")),
                   {"w": 0.05, "u": 10.0})]
         print(f"{N} steps of {H} s, every output recorded in memory (best of 3)")

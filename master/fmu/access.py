@@ -1,9 +1,10 @@
 """Typed get/set callables over fmpy's ctypes bindings of the FMI accessors.
 
 fmpy's ``getReal(vrs)`` builds its ctypes arrays on every call. In a co-simulation loop the same
-value references are read at every communication point, so the arrays are built once here
-and the ctypes function fmpy loaded (with fmpy's argument types) is called with them; its
-status is checked here as fmpy's wrapper would, raising fmpy's ``FMICallException``.
+value references are read at every communication point, so the arrays and every other
+argument are built once here, as ctypes instances, and the function of the library fmpy
+loaded is called with them (:func:`bound`); its status is checked as fmpy's wrapper does,
+raising fmpy's ``FMICallException``.
 """
 
 from __future__ import annotations
@@ -49,28 +50,29 @@ def accessor(fmu, prefix: str, suffix: str, vrs: list[int], n: int, write: bool,
         Names the component in range errors.
     """
     vr = (ctypes.c_uint * len(vrs))(*vrs)
-    nvr = len(vrs)
-    comp = fmu.component
-    fn = checked(fmu, f"{prefix}{'Set' if write else 'Get'}{suffix}")
+    nvr = ctypes.c_size_t(len(vrs))
+    comp = ctypes.c_void_p(fmu.component)
+    name = f"{prefix}{'Set' if write else 'Get'}{suffix}"
+    extra = (ctypes.c_size_t(n),) if n_values else ()
     if suffix == "Binary":
-        return _binary(fn, comp, vr, nvr, n, write)
+        return _binary(fmu, name, comp, vr, nvr, n, write)
     ctype = ctypes.c_bool if (prefix, suffix) == ("fmi3", "Boolean") else CTYPES[suffix]
     buf = (ctype * n)()
-    extra = (n,) if n_values else ()
+    call = bound(fmu, name, comp, vr, nvr, buf, *extra)
     if not write:
         if ctype is ctypes.c_char_p:
             def read_strings() -> list:
-                fn(comp, vr, nvr, buf, *extra)
+                call()
                 return [b.decode("utf-8", "replace") if b is not None else "" for b in buf]
             return read_strings
         if suffix in ("Boolean", "Clock"):
             def read_booleans() -> list:
-                fn(comp, vr, nvr, buf, *extra)
+                call()
                 return [bool(b) for b in buf]
             return read_booleans
 
         def read() -> list:
-            fn(comp, vr, nvr, buf, *extra)
+            call()
             return buf[:]
         return read
     lo, hi = INT_RANGES.get(suffix, (None, None))
@@ -81,7 +83,7 @@ def accessor(fmu, prefix: str, suffix: str, vrs: list[int], n: int, write: bool,
             keep[:] = [str(v).encode("utf-8") for v in values]
             for s, b in zip(slots, keep):
                 buf[s] = b
-            fn(comp, vr, nvr, buf, *extra)
+            call()
         return write_strings
     if lo is not None:
         def write_integers(values, slots) -> None:
@@ -90,24 +92,33 @@ def accessor(fmu, prefix: str, suffix: str, vrs: list[int], n: int, write: bool,
                     raise StepError(f"{label}: value {v} is outside the range of {suffix} "
                                     f"[{lo}, {hi}]", label, float("nan"))
                 buf[s] = v
-            fn(comp, vr, nvr, buf, *extra)
+            call()
         return write_integers
 
     def write_values(values, slots) -> None:
         for s, v in zip(slots, values):
             buf[s] = v
-        fn(comp, vr, nvr, buf, *extra)
+        call()
     return write_values
 
 
-def checked(fmu, name: str) -> Callable:
-    """fmpy's loaded function ``name`` with the status check of fmpy's own wrapper (a status
-    above warning raises ``FMICallException``); fmpy's wrapper where its table is absent."""
-    raw = getattr(fmu, "_functions", {}).get(name)
-    if raw is None:
-        return getattr(fmu, name)
+def bound(fmu, name: str, *args) -> Callable[[], int]:
+    """``call()``: FMI function ``name`` of ``fmu``'s library applied to ``args`` (ctypes
+    instances of the exact parameter types, built once), with the status check of fmpy's
+    wrapper (a status above warning raises ``FMICallException``).
 
-    def call(*args):
+    The function is taken from the library fmpy loaded, without fmpy's argument types: the
+    arguments are already of those types, and ctypes' per-call conversion of them was most
+    of the cost of a call. Where the library handle is not there, fmpy's wrapper is used.
+    """
+    library = getattr(fmu, "dll", None)
+    if library is None:
+        wrapped = getattr(fmu, name)
+        return lambda: wrapped(*args)
+    raw = library[name]  # a fresh function object: fmpy's own keeps its argtypes
+    raw.restype = ctypes.c_int
+
+    def call() -> int:
         status = raw(*args)
         if status > 1:
             raise FMICallException(function=name, status=status)
@@ -115,12 +126,13 @@ def checked(fmu, name: str) -> Callable:
     return call
 
 
-def _binary(fn, comp, vr, nvr: int, n: int, write: bool) -> Callable:
+def _binary(fmu, name: str, comp, vr, nvr, n: int, write: bool) -> Callable:
     ptrs = (ctypes.POINTER(ctypes.c_uint8) * n)()
     sizes = (ctypes.c_size_t * n)()
+    call = bound(fmu, name, comp, vr, nvr, sizes, ptrs, ctypes.c_size_t(n))
     if not write:
         def read() -> list:
-            fn(comp, vr, nvr, sizes, ptrs, n)
+            call()
             return [ctypes.string_at(p, s) if p else b"" for p, s in zip(ptrs, sizes)]
         return read
     keep: list = [None] * n
@@ -131,5 +143,5 @@ def _binary(fn, comp, vr, nvr: int, n: int, write: bool) -> Callable:
             keep[s] = (ctypes.c_uint8 * max(1, len(data))).from_buffer_copy(data or b"\0")
             ptrs[s] = ctypes.cast(keep[s], ctypes.POINTER(ctypes.c_uint8))
             sizes[s] = len(data)
-        fn(comp, vr, nvr, sizes, ptrs, n)
+        call()
     return write_values

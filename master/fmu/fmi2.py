@@ -6,12 +6,13 @@ formats the variadic message in C).
 
 from __future__ import annotations
 
+import ctypes
 from ctypes import byref
 
 from fmpy import fmi2
 from fmpy.fmi1 import FMICallException
 
-from master.fmu.access import accessor, checked
+from master.fmu.access import accessor, bound
 from master.fmu.base import FMUComponent
 from master.fmu.exchange import ModelExchange
 
@@ -66,13 +67,16 @@ class FMI2Slave(FMI2Component):
 
     def _instantiate(self):
         slave = super()._instantiate()
-        self._do_step = checked(slave, "fmi2DoStep")
+        self._t, self._h = ctypes.c_double(), ctypes.c_double()
+        self._do_step = bound(slave, "fmi2DoStep", ctypes.c_void_p(slave.component), self._t,
+                              self._h, ctypes.c_int(fmi2.fmi2True))
         return slave
 
     def _step(self, t: float, h: float) -> float | None:
         s = self._slave
+        self._t.value, self._h.value = t, h
         try:
-            self._do_step(s.component, t, h, fmi2.fmi2True)
+            self._do_step()
         except FMICallException as e:
             if getattr(e, "status", None) == fmi2.fmi2Discard and self._terminated():
                 try:

@@ -6,10 +6,12 @@ Array variables become one port per element, ``name[1]`` .. ``name[n]``; the acc
 
 from __future__ import annotations
 
+import ctypes
+
 from fmpy import fmi3
 from fmpy.fmi1 import FMICallException
 
-from master.fmu.access import accessor
+from master.fmu.access import accessor, bound
 from master.fmu.base import FMUComponent
 from master.fmu.exchange import ModelExchange
 
@@ -46,13 +48,25 @@ class FMI3Slave(FMI3Component):
 
     interface = "CoSimulation"
 
+    def _instantiate(self):
+        slave = super()._instantiate()
+        self._t, self._h = ctypes.c_double(), ctypes.c_double()
+        self._terminate, self._last = ctypes.c_bool(), ctypes.c_double()
+        event, early = ctypes.c_bool(), ctypes.c_bool()
+        self._do_step = bound(slave, "fmi3DoStep", ctypes.c_void_p(slave.component), self._t,
+                              self._h, ctypes.c_bool(True), ctypes.byref(event),
+                              ctypes.byref(self._terminate), ctypes.byref(early),
+                              ctypes.byref(self._last))
+        self._keep = (event, early)
+        return slave
+
     def _step(self, t: float, h: float) -> float | None:
+        self._t.value, self._h.value = t, h
         try:
-            _, terminate, _, last = self._slave.doStep(currentCommunicationPoint=t,
-                                                       communicationStepSize=h)
+            self._do_step()
         except FMICallException as e:
             raise self.failure(str(e).rstrip(".")) from None
-        return last if terminate else None
+        return self._last.value if self._terminate.value else None
 
 
 class FMI3Model(ModelExchange, FMI3Component):
