@@ -108,7 +108,8 @@ def strip_prefix(df: pd.DataFrame, component: str) -> pd.DataFrame:
 
 def write_mat(df: pd.DataFrame, path: str | os.PathLike) -> None:
     """Write ``df`` as a MATLAB ``.mat``: one struct per signal (``time``, ``data``) and the
-    original names in ``names``. Only numeric signals; strings and binaries are left out."""
+    original names in ``names``. Integers stay exact (int64/uint64); strings and binaries
+    are left out."""
     from scipy.io import savemat
 
     t = df["time"].to_numpy(float)
@@ -119,7 +120,10 @@ def write_mat(df: pd.DataFrame, path: str | os.PathLike) -> None:
         ident = _identifier(c)
         if ident in out:
             raise ValueError(f"signals {c!r} and another both become MATLAB name {ident!r}")
-        out[ident] = {"time": t, "data": df[c].to_numpy(float)}
+        data = df[c].to_numpy()
+        # integers keep their 64-bit type (MATLAB has int64 and uint64); booleans as uint8
+        out[ident] = {"time": t, "data": data.astype(np.uint8) if data.dtype == bool
+                      else data if data.dtype.kind in "iu" else data.astype(float)}
         names.append(c)
     out["names"] = np.array(names, dtype=object)
     savemat(str(path), out)

@@ -68,6 +68,8 @@ def _value(kind: str | None, text: str):
         return int(text)
     if kind == "Boolean":
         return text.strip().lower() in ("true", "1")
+    if kind == "Binary":
+        return bytes.fromhex(text)
     return text
 
 
@@ -324,7 +326,8 @@ def export_ssp(system_file: str | Path, out: str | Path) -> Path:
             if kind and v.type in SSP_TYPES and not getattr(v, "dimensions", None):
                 c = ET.SubElement(conns, q("ssd", "Connector"), {"name": v.name, "kind": kind})
                 ET.SubElement(c, q("ssc", SSP_TYPES[v.type]))
-        params = spec.get("parameters", {})
+        # the loader's own checks: unknown names, aliases given twice, types not coerced
+        params = load_fmu(name, fmu, spec.get("parameters", {})).start_values
         if params:
             types = {v.name: SSP_TYPES.get(v.type, "Real") for v in md.modelVariables}
             bindings = ET.SubElement(comp, q("ssd", "ParameterBindings"))
@@ -333,15 +336,10 @@ def export_ssp(system_file: str | Path, out: str | Path) -> Path:
             pset = ET.SubElement(pv, q("ssv", "ParameterSet"),
                                  {"version": "1.0", "name": f"{name}-parameters"})
             plist = ET.SubElement(pset, q("ssv", "Parameters"))
-            unknown = sorted(set(params) - set(types))
-            if unknown:
-                raise ConfigurationError(f"component {name!r}: FMU {fmu.name} has no "
-                                         f"variables {unknown} to bind")
             for pname, value in params.items():
                 kind = types[pname]
                 text = {"Boolean": lambda v: "true" if v else "false",
-                        "Integer": lambda v: str(int(v)), "Real": lambda v: repr(float(v))
-                        }.get(kind, str)(value)
+                        "Integer": str, "Real": repr, "Binary": bytes.hex}.get(kind, str)(value)
                 p = ET.SubElement(plist, q("ssv", "Parameter"), {"name": pname})
                 ET.SubElement(p, q("ssv", kind), {"value": text})
     links = data.get("connections", [])

@@ -91,3 +91,16 @@ def test_convert_to_mat_and_plain_csv_round_trips(tmp_path, capsys):
                   "nope"]) == 1
     assert "no signal of component 'nope'; its components are ['c', 'm']" in \
         capsys.readouterr().err
+
+
+def test_convert_keeps_64_bit_integers_exact(tmp_path):
+    from master.trace import TraceWriter
+
+    w = TraceWriter(["m.n", "m.u"], tmp_path / "trace.csv", ["integer", "integer"])
+    w.append(0.0, [18446744073709551615, -1])
+    w.append(1.0, [0, -9223372036854775808])
+    w.close({})
+    assert cosim(["convert", str(tmp_path / "trace.csv"), "--to", "mat"]) == 0
+    data = loadmat(str(tmp_path / "trace.mat"))
+    assert data["m_n"][0, 0]["data"].ravel().tolist() == [18446744073709551615, 0]
+    assert data["m_u"][0, 0]["data"].ravel().tolist() == [-1, -9223372036854775808]

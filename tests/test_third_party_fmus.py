@@ -286,3 +286,67 @@ def test_fmu_log_shows_every_line(tmp_path, cfmus, capsys):
     err = capsys.readouterr().err
     assert "p: [OK] instantiated (CoSimulation)" in err
     assert "p: [WARNING] t_term = 0.1 reached: ending the simulation" in err
+
+
+def test_every_type_survives_the_ssp_round_trip(tmp_path, cfmus, capsys):
+    """String, Binary, 64-bit and Boolean start values bound in the SSP, and String, Binary
+    and UInt64 connections: the run from the archive writes the same trace as the TOML."""
+    shutil.copy(cfmus["probe3", CS_ME], tmp_path / "p3.fmu")
+    (tmp_path / "s.toml").write_text("""
+[experiment]
+stop_time = 0.3
+step = 0.1
+[components.a]
+fmu = "p3.fmu"
+[components.a.parameters]
+s_in = 'hi, "there"'
+bin_in = "00ff10"
+uint64_in = 18446744073709551615
+int64_in = -9223372036854775808
+b_in = true
+mode_in = 2
+k = 0.5
+[components.b]
+fmu = "p3.fmu"
+[[connections]]
+from = "a.s_out"
+to = "b.s_in"
+[[connections]]
+from = "a.bin_out"
+to = "b.bin_in"
+[[connections]]
+from = "a.uint64_out"
+to = "b.uint64_in"
+""")
+    assert cosim(["export", str(tmp_path / "s.toml"), "--ssp", str(tmp_path / "s.ssp")]) == 0
+    assert cosim(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "toml")]) == 0
+    assert cosim(["run", str(tmp_path / "s.ssp"), "--out", str(tmp_path / "ssp")]) == 0
+    a = (tmp_path / "toml" / "trace.csv").read_bytes()
+    assert a == (tmp_path / "ssp" / "trace.csv").read_bytes()
+    tr = read_trace(tmp_path / "ssp" / "trace.csv")
+    assert tr["b.s_out"].iloc[-1] == 'hi, "there"' and tr["b.bin_out"].iloc[-1] == b"\0\xff\x10"
+    assert tr["b.uint64_out"].iloc[-1] == 18446744073709551615
+    assert tr["a.int64_out"].iloc[-1] == -9223372036854775808
+    assert tr["a.mode_out"].iloc[-1] == 2 and not tr["a.b_out"].iloc[-1]
+
+
+def test_ssp_export_refuses_a_binding_of_the_wrong_type(tmp_path, cfmus, capsys):
+    shutil.copy(cfmus["probe3", CS_ME], tmp_path / "p3.fmu")
+    (tmp_path / "s.toml").write_text('[components.a]\nfmu = "p3.fmu"\n'
+                                     'parameters = { int8_in = 2.5, nope = 1 }\n')
+    assert cosim(["export", str(tmp_path / "s.toml"), "--ssp", str(tmp_path / "s.ssp")]) == 1
+    err = capsys.readouterr().err
+    assert "variable 'int8_in' expects an integer (Int8); got float 2.5" in err
+    assert "has no variable 'nope'" in err and not (tmp_path / "s.ssp").exists()
+
+
+@pytest.mark.parametrize("probe", ["probe2", "probe3"])
+def test_an_enumeration_takes_its_item_names(cfmus, probe):
+    fmu = load_fmu("m", cfmus[probe, CS_ME], {"mode_in": "fast"})
+    assert fmu.start_values["mode_in"] == 3
+    res = run(System([fmu]), Settings(stop_time=0.1, step=0.1))
+    assert res.trace["m.mode_out"].tolist() == [3, 3]
+    with pytest.raises(ConfigurationError, match=r"variable 'mode_in' expects one of the items "
+                                                 r"\['fast', 'off', 'slow'\] or an integer; "
+                                                 r"got str 'medium'"):
+        load_fmu("m", cfmus[probe, CS_ME], {"mode_in": "medium"})

@@ -47,6 +47,8 @@ class Element:
         Number of elements of its variable.
     causality, variability : str
         As declared.
+    items : tuple of (str, int)
+        An Enumeration's items (name, value); empty for other types.
     """
 
     port: Port
@@ -56,6 +58,7 @@ class Element:
     size: int
     causality: str
     variability: str
+    items: tuple = ()
 
     @property
     def key(self) -> tuple[str, int, int]:
@@ -82,10 +85,12 @@ def elements_of(md, enumeration_suffix: str) -> dict[str, Element]:
             kind, suffix, _ = TYPES.get(v.type, (v.type.lower(), v.type, None))
         size = variable_size(v)
         names = [v.name] if size is None else [f"{v.name}[{i + 1}]" for i in range(size)]
+        declared = getattr(v, "declaredType", None)
+        items = tuple((it.name, int(it.value)) for it in getattr(declared, "items", None) or [])
         for i, name in enumerate(names):
             port = Port(name, kind, getattr(v, "unit", None) or "", has_start=v.start is not None)
             out[name] = Element(port, suffix, v.valueReference, i, size or 1, v.causality or "",
-                                v.variability or "")
+                                v.variability or "", items)
     return out
 
 
@@ -152,8 +157,8 @@ def check_value(element: Element, value, label: str) -> tuple[object, str | None
     """``value`` converted for ``element``'s type, or a problem naming what was expected.
 
     Types are not coerced: a Real takes an int or a float, an integer an int in its range
-    (an Enumeration also its item's value), a Boolean ``true``/``false``, a String a string,
-    a Binary a hex string or bytes.
+    (an Enumeration also one of its item names), a Boolean ``true``/``false``, a String a
+    string, a Binary a hex string or bytes.
     """
     name, kind = element.port.name, element.port.type
     given = f"{type(value).__name__} {value!r}"
@@ -165,6 +170,11 @@ def check_value(element: Element, value, label: str) -> tuple[object, str | None
         if isinstance(value, bool) or not isinstance(value, int | float):
             return bad(f"a number ({element.suffix})")
         return float(value), None
+    if kind == "integer" and element.items and isinstance(value, str):
+        names = dict(element.items)
+        if value in names:
+            return names[value], None
+        return bad(f"one of the items {sorted(names)} or an integer")
     if kind == "integer":
         lo, hi = INT_RANGES.get(element.suffix, INT_RANGES["Int64"])
         if isinstance(value, bool) or not isinstance(value, int):
