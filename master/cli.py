@@ -11,13 +11,15 @@ import sys
 import tempfile
 from pathlib import Path
 
-from master.errors import MasterError
+from master.errors import InterruptError, MasterError
+from master.interrupt import signals_handled
 
 
 def _run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from master.cosim import run
+    from master.outdir import claimed
     from master.systemfile import load_system
 
     overrides = {k: v for k, v in (("start_time", args.start_time), ("stop_time", args.stop_time),
@@ -31,9 +33,10 @@ def _run(args: argparse.Namespace) -> int:
         else:
             system, settings = load_system(args.system, fmu_log=args.fmu_log)
             settings = replace(settings, **overrides)
-        out = Path(args.out)
-        result = run(system, settings, out_csv=out / "trace.csv", parquet=True)
-    print(f"{len(result.trace)} rows, {settings.algorithm}, order {result.order}, "
+        with claimed(args.out, ["trace.csv", "trace.parquet", "trace.meta.json"],
+                     args.overwrite) as out:
+            result = run(system, settings, out_csv=out / "trace.csv", parquet=True)
+    print(f"{result.rows} rows, {settings.algorithm}, order {result.order}, "
           f"{result.ended}; trace: {out / 'trace.csv'}")
     for name, t in result.wall_time.items():
         print(f"  {name:<20} {t * 1e3:10.1f} ms")
@@ -86,9 +89,12 @@ def _convert(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``cosim``."""
-    parser = argparse.ArgumentParser(prog="cosim", description="Generic FMI co-simulation "
-                                     "master: run systems of FMUs and Python slaves, compare "
-                                     "traces.")
+    parser = argparse.ArgumentParser(
+        prog="cosim", description="Generic FMI co-simulation master: run systems of FMUs and "
+                                  "Python slaves, compare traces.",
+        epilog="System files are code, like a Makefile: 'python = \"module:Class\"' imports "
+               "the module and runs it. Run only system files you trust. FMUs are native code "
+               "too.")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("run", help="run a system TOML file",
                        description="Run a system file; write DIR/trace.csv (and .parquet).")
@@ -99,6 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--stop-time", type=float, help="stop time [s] (overrides the file)")
     p.add_argument("--algorithm", choices=["jacobi", "gauss-seidel"],
                    help="master algorithm (overrides the file)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the previous run in DIR (refused without it)")
     p.add_argument("--fmu-log", action="store_true",
                    help="turn the FMUs' debug logging on and show every log line")
     p.set_defaults(func=_run)
@@ -132,11 +140,19 @@ def main(argv: list[str] | None = None) -> int:
                                                  "suffix)")
     v.set_defaults(func=_convert)
     args = parser.parse_args(argv)
-    try:
-        return args.func(args)
-    except (MasterError, OSError, ValueError) as e:
-        print(f"cosim: error: {e}", file=sys.stderr)
-        return 1
+    with signals_handled():
+        try:
+            return args.func(args)
+        except InterruptError as e:
+            where = f" at t={e.time:g}" if hasattr(e, "time") else ""
+            print(f"cosim: {e}{where}; the trace up to there is kept", file=sys.stderr)
+            return e.exit_code
+        except (MasterError, OSError, ValueError) as e:
+            print(f"cosim: error: {e}", file=sys.stderr)
+            return 1
+        except Exception as e:  # noqa: BLE001 - one line for anything, never a traceback
+            print(f"cosim: error: {type(e).__name__}: {e}", file=sys.stderr)
+            return 1
 
 
 if __name__ == "__main__":

@@ -38,12 +38,16 @@ class Port:
         Unit string, ``""`` when unknown.
     has_start : bool
         Whether the variable has a start value, so that an input may stay unconnected.
+    unsigned : bool
+        An integer that can exceed the signed 64-bit range (an FMI 3 UInt64): traces store
+        it as ``uint64``.
     """
 
     name: str
     type: str = "real"
     unit: str = ""
     has_start: bool = False
+    unsigned: bool = False
 
 
 Value = float | int | bool | str | bytes

@@ -17,21 +17,24 @@ Every component is terminated and freed in ``finally``, whatever happens.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import sys
 import time as _time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import pandas as pd
 
 from master.component import Value, tuple_getter
-from master.errors import ConfigurationError, MasterError, StepError
+from master.errors import ConfigurationError, InterruptError, MasterError, StepError
+from master.interrupt import deferred, pending
 from master.system import System
-from master.trace import TraceWriter, write_parquet
+from master.trace import TraceWriter
 
 ALGORITHMS = ("jacobi", "gauss-seidel")
+#: The most communication steps a run takes (a step of 1e-320 s is a typo, not a plan).
+MAX_STEPS = 10**9
 
 
 @dataclass
@@ -55,31 +58,61 @@ class Settings:
     """Show a progress bar: ``None`` = only on a terminal and for runs of 500 steps or more."""
 
     def validate(self, system: System) -> list[str]:
-        """Every problem of these settings for ``system`` (empty when fine)."""
+        """Every problem of these settings for ``system`` (empty when fine): numbers that are
+        not numbers (no coercion: ``"10"`` is not one), non-finite times, a step that is not
+        positive, larger than the span, or makes more than :data:`MAX_STEPS` steps, a span
+        that is not a whole number of steps, an unknown algorithm, an order that does not
+        name every component once, record entries that are unknown or repeated."""
         problems = []
-        span = self.stop_time - self.start_time
-        if not (math.isfinite(self.step) and self.step > 0):
-            problems.append(f"communication step {self.step!r} is invalid; expected > 0")
-        elif not span > 0:
-            problems.append(f"stop time {self.stop_time!r} is not after start time "
-                            f"{self.start_time!r}")
-        elif abs(span / self.step - round(span / self.step)) > 1e-9 * max(1, span / self.step):
-            problems.append(f"stop time - start time = {span:g} s is not a whole number of "
-                            f"communication steps of {self.step:g} s")
-        if self.algorithm not in ALGORITHMS:
-            problems.append(f"algorithm {self.algorithm!r} is unknown; expected one of "
-                            f"{list(ALGORITHMS)}")
+        times = {"stop_time": self.stop_time, "step": self.step, "start_time": self.start_time}
+        bad = [k for k, v in times.items() if isinstance(v, bool) or not isinstance(v, int | float)
+               or not math.isfinite(v)]
+        for k in bad:
+            problems.append(f"experiment {k} = {times[k]!r} is invalid; expected a finite number")
+        if not bad:
+            span = self.stop_time - self.start_time
+            if not self.step > 0:
+                problems.append(f"experiment step = {self.step!r} is invalid; expected > 0")
+            elif not span > 0:
+                problems.append(f"experiment stop_time = {self.stop_time!r} is not after "
+                                f"start_time = {self.start_time!r}")
+            elif self.step > span:
+                problems.append(f"experiment step = {self.step!r} is larger than the span "
+                                f"stop_time - start_time = {span:g}; expected at most the span")
+            elif not span / self.step <= MAX_STEPS:
+                problems.append(f"experiment step = {self.step!r} makes {span / self.step:.3g} "
+                                f"steps over {span:g} s; expected at most {MAX_STEPS:.0e}")
+            elif abs(span / self.step - round(span / self.step)) > 1e-9 * max(1, span
+                                                                              / self.step):
+                problems.append(f"experiment stop_time - start_time = {span:g} s is not a whole "
+                                f"number of communication steps of {self.step:g} s")
+        if not isinstance(self.algorithm, str) or self.algorithm not in ALGORITHMS:
+            problems.append(f"experiment algorithm = {self.algorithm!r} is unknown; expected "
+                            f"one of {list(ALGORITHMS)}")
         if self.order is not None:
-            unknown = [n for n in self.order if n not in system.components]
-            if unknown or sorted(self.order) != sorted(system.components):
-                problems.append(f"order {self.order} must name every component once; "
-                                f"components are {list(system.components)}")
-        for name in self.record or []:
-            comp, _, var = name.partition(".")
-            c = system.components.get(comp)
-            if c is None or var not in c.readable:
-                problems.append(f"record variable {name!r} is not an output, parameter or "
-                                "local of a component")
+            if not isinstance(self.order, list) or not all(isinstance(n, str)
+                                                           for n in self.order):
+                problems.append(f"experiment order = {self.order!r} is invalid; expected a "
+                                "list of component names")
+            elif sorted(self.order) != sorted(system.components):
+                problems.append(f"experiment order = {self.order} must name every component "
+                                f"once; components are {list(system.components)}")
+        if self.record is not None:
+            if not isinstance(self.record, list) or not all(isinstance(n, str)
+                                                            for n in self.record):
+                problems.append(f"experiment record = {self.record!r} is invalid; expected a "
+                                "list of 'component.variable' names")
+            else:
+                seen = set()
+                for name in self.record:
+                    comp, _, var = name.partition(".")
+                    c = system.components.get(comp)
+                    if name in seen:
+                        problems.append(f"experiment record lists {name!r} twice")
+                    elif c is None or var not in c.readable:
+                        problems.append(f"experiment record variable {name!r} is not an "
+                                        "output, parameter or local of a component")
+                    seen.add(name)
         return problems
 
     @property
@@ -90,9 +123,13 @@ class Settings:
 
 @dataclass
 class Result:
-    """What a run produced, complete or up to its end."""
+    """What a run produced, complete or up to its end.
 
-    trace: pd.DataFrame
+    :attr:`trace` is the DataFrame: kept in memory when the run was asked to keep it (or
+    had no file), else read from the trace file when first asked for.
+    """
+
+    writer: TraceWriter = field(repr=False)
     algorithm: str
     order: list[str]
     wall_time: dict[str, float] = field(default_factory=dict)
@@ -103,10 +140,20 @@ class Result:
     """How the run ended: ``"completed"``, ``"terminated by FMU plant at t=9"`` (a
     component ended the simulation itself), or ``"failed at t=..: ..."``."""
 
+    rows: int = 0
+    """Rows in the trace."""
+
     @property
     def completed(self) -> bool:
         """Whether the run reached its stop time."""
         return self.ended == "completed"
+
+    @functools.cached_property
+    def trace(self) -> pd.DataFrame:
+        """The trace (``time`` first), with ``attrs`` algorithm and order."""
+        df = self.writer.frame()
+        df.attrs.update(algorithm=self.algorithm, order=self.order)
+        return df
 
 
 class _Timed:
@@ -127,7 +174,7 @@ class _Timed:
 
 
 def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = None,
-        parquet: bool = False) -> Result:
+        parquet: bool = False, keep: bool | None = None) -> Result:
     """Co-simulate ``system`` with ``settings``; optionally write the trace incrementally.
 
     Parameters
@@ -139,12 +186,22 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
     out_csv : path-like, optional
         Trace CSV written row by row (and ``.meta.json`` beside it).
     parquet : bool
-        Also write ``<out_csv>.parquet`` at the end when pyarrow is installed.
+        Also stream ``<out_csv>.parquet`` (row groups) when pyarrow is installed.
+    keep : bool, optional
+        Keep every row in memory for :attr:`Result.trace`; default only without ``out_csv``
+        (with it, memory stays flat and the trace is read back from disk when asked for).
 
     Returns
     -------
     Result
         When the run completed, or a component ended it (:attr:`Result.ended` says which).
+
+    Notes
+    -----
+    Under :func:`master.interrupt.signals_handled`, SIGINT and SIGTERM stop the run at the
+    next communication point: every component terminated, the trace complete to there, the
+    meta ``"ended": "interrupted (SIGINT) at t=..."``, and :class:`InterruptError` raised.
+    Anything a component raises, ``BaseException`` included, is a failure.
 
     Raises
     ------
@@ -153,6 +210,8 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
     StepError, FMUError
         When a component fails; the exception's ``result`` attribute holds the trace up to the
         last complete communication point, which is also on disk.
+    InterruptError
+        On a handled signal, with ``result`` likewise.
     """
     problems = settings.validate(system)
     if problems:
@@ -170,7 +229,10 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
         reals = [p for p, port in c.outputs.items() if port.type == "real"]
         if reals:
             real_outputs[n] = (reals, tuple_getter(reals))
-    writer = TraceWriter(record, out_csv, [comps[c].readable[v].type for c, v in record_idx])
+    ports = [comps[c].readable[v] for c, v in record_idx]
+    writer = TraceWriter(record, out_csv, ["uint64" if p.type == "integer" and p.unsigned
+                                           else p.type for p in ports],
+                         parquet=parquet, keep=keep)
     timed = _Timed(comps)
     values: dict[str, dict[str, Value]] = {}
     t = settings.start_time
@@ -215,13 +277,19 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
             row.extend(get(values[c]))
         writer.append(at, row)
 
-    progress = _progress(settings)
-    try:
+    def interrupted_at(at: float) -> None:
+        signum = pending()
+        if signum is not None:
+            raise InterruptError(signum)
+
+    def loop() -> str:
+        nonlocal t
         for name, comp in comps.items():
             timed(name, comp.setup, t0)
             refresh(name, t0)
         for k in range(settings.n_steps + 1):
             t = t0 + k * h
+            interrupted_at(t)
             for name in system.feedthrough_order:
                 timed(name, comps[name].set_inputs, gather(name))
                 refresh(name, t)
@@ -252,15 +320,20 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
             if stops:
                 at, who = min(stops)
                 kind = "FMU" if hasattr(comps[who], "md") else "component"
-                ended = f"terminated by {kind} {who} at t={at:g}"
                 if at > t:
                     record_row(at)
-                break
+                return f"terminated by {kind} {who} at t={at:g}"
             if progress is not None:
                 progress.update(1)
+        return "completed"
+
+    progress = _progress(settings)
+    try:
+        with deferred():
+            ended = loop()
     except MasterError as e:
         failure = e
-    except Exception as e:  # a Python slave's own bug: keep the trace, name it and the time
+    except BaseException as e:  # a component's own bug (SystemExit too): name it and the time
         who = timed.current
         failure = StepError(f"component {who!r} failed at t={t:g}: {type(e).__name__}: {e}",
                             who, t)
@@ -274,19 +347,19 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
             except Exception as e:  # noqa: BLE001 - free the others whatever this one does
                 failure = failure or StepError(f"terminating {name!r} failed: {e}", name, t)
         error = None if failure is None else str(failure)
-        if failure is not None:
+        if isinstance(failure, InterruptError):
+            failure.time = t
+            ended = f"{failure} at t={t:g}"
+        elif failure is not None:
             ended = f"failed at t={t:g}: {error}"
         meta = {"algorithm": settings.algorithm, "order": order, "step": h,
                 "start_time": t0, "stop_time": settings.stop_time,
                 "completed": ended == "completed", "ended": ended, "error": error,
-                "rows": len(writer.rows), "wall_time_s": timed.total,
+                "wall_time_s": timed.total,
                 "components": {n: str(getattr(c, "path", type(c).__name__))
                                for n, c in comps.items()}}
         writer.close(meta)
-    result = Result(writer.frame(), settings.algorithm, order, timed.total, error, ended)
-    result.trace.attrs.update(algorithm=settings.algorithm, order=order)
-    if parquet and out_csv is not None:
-        write_parquet(result.trace, Path(out_csv).with_suffix(".parquet"))
+    result = Result(writer, settings.algorithm, order, timed.total, error, ended, writer.count)
     if failure is not None:
         failure.result = result
         raise failure

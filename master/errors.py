@@ -41,3 +41,21 @@ class StepError(MasterError, RuntimeError):
         super().__init__(message)
         self.component = component
         self.time = time
+
+
+class InterruptError(MasterError):
+    """A run or a command was stopped by SIGINT or SIGTERM.
+
+    Attributes
+    ----------
+    signum : int
+        The signal; :attr:`exit_code` is ``128 + signum`` (130 for SIGINT, 143 for SIGTERM).
+    """
+
+    def __init__(self, signum: int, message: str | None = None):
+        import signal
+
+        self.signum = signum
+        self.signal_name = signal.Signals(signum).name
+        self.exit_code = 128 + signum
+        super().__init__(message or f"interrupted ({self.signal_name})")

@@ -28,12 +28,13 @@
 from __future__ import annotations
 
 import importlib
+import re
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
-from master.component import Port, PythonSlave
+from master.component import Component, Port, PythonSlave
 from master.cosim import Settings
 from master.errors import ConfigurationError
 from master.fmu import load_fmu
@@ -103,22 +104,23 @@ class CSVInput(PythonSlave):
             except ValueError:
                 self._set(col, "string")
 
-    def _set(self, column: str, kind: str) -> None:
+    def _set(self, column: str, kind: str, unsigned: bool = False) -> None:
         self.values[column] = [_parse(v, kind) for v in self.text[column]]
-        self.outputs[column] = Port(column, kind)
+        self.outputs[column] = Port(column, kind, unsigned=unsigned)
         if kind == "real":
             self.values[column] = np.array(self.values[column], float)
 
-    def adopt(self, column: str, port_type: str) -> str | None:
-        """Give ``column`` the type of the input it feeds; a problem message when a value
-        does not fit."""
+    def adopt(self, column: str, port: Port) -> str | None:
+        """Give ``column`` the type of the input ``port`` it feeds; a problem message when a
+        value does not fit."""
+        port_type = port.type
         names = {"integer": "an integer", "boolean": "0, 1, true or false",
                  "binary": "a hex string", "real": "a number", "string": "a string"}
         if port_type not in names:
             return f"column {column!r} of {self.name!r} feeds an input of type {port_type}, " \
                    "which a CSV column cannot carry"
         try:
-            self._set(column, port_type)
+            self._set(column, port_type, port.unsigned)
         except ValueError:
             bad = next(v for v in self.text[column] if not _fits(v, port_type))
             return f"column {column!r} of {self.name!r} feeds an input of type {port_type} " \
@@ -160,7 +162,14 @@ def _python_component(name: str, spec: str, params: dict):
         obj = getattr(importlib.import_module(module), cls)
     except (ImportError, AttributeError) as e:
         raise ConfigurationError(f"component {name!r}: cannot load {spec!r}: {e}") from None
-    return obj(name, **params)
+    if not (isinstance(obj, type) and issubclass(obj, Component)):
+        raise ConfigurationError(f"component {name!r}: python = {spec!r} is a "
+                                 f"{type(obj).__name__}; expected a master.Component subclass")
+    try:
+        return obj(name, **params)
+    except Exception as e:  # noqa: BLE001 - the user's constructor: one line, named
+        raise ConfigurationError(f"component {name!r}: {spec} could not be constructed: "
+                                 f"{type(e).__name__}: {e}") from None
 
 
 def _type_csv_columns(comps: list, conns: list[tuple[str, str]]) -> list[str]:
@@ -172,13 +181,23 @@ def _type_csv_columns(comps: list, conns: list[tuple[str, str]]) -> list[str]:
         csv, target = by_name.get(sc), by_name.get(dc)
         if isinstance(csv, CSVInput) and col in csv.outputs and target is not None \
                 and var in target.inputs:
-            problem = csv.adopt(col, target.inputs[var].type)
+            problem = csv.adopt(col, target.inputs[var])
             if problem:
                 problems.append(problem)
     return problems
 
 
 FMU_KEYS = ("interface", "solver", "rtol", "max_step")
+#: Names that may become file names: letters, digits, '_' and '-'.
+NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]*")
+
+
+def _table(data: dict, key: str, problems: list[str]) -> dict:
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        problems.append(f"{key} = {value!r} is invalid; expected a [{key}] table")
+        return {}
+    return value
 
 
 def load_system(path: str | Path, fmu_log: bool = False) -> tuple[System, Settings]:
@@ -195,18 +214,29 @@ def load_system(path: str | Path, fmu_log: bool = False) -> tuple[System, Settin
     if not path.is_file():
         raise ConfigurationError(f"system file {str(path)!r} does not exist")
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as e:
+        raise ConfigurationError(f"system file {path}: not UTF-8 text ({e.reason} at byte "
+                                 f"{e.start})") from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigurationError(f"system file {path}: not valid TOML: {e}") from None
     problems = [f"unknown key {k!r} in {path.name}; expected experiment, components, "
                 "connections" for k in data if k not in ("experiment", "components",
                                                            "connections")]
-    exp = data.get("experiment", {})
+    exp = _table(data, "experiment", problems)
     allowed = {"start_time", "stop_time", "step", "algorithm", "order", "record"}
     problems += [f"unknown key experiment.{k}; expected one of {sorted(allowed)}"
                  for k in exp if k not in allowed]
+    components = _table(data, "components", problems)
+    if not components and isinstance(data.get("components", {}), dict):
+        problems.append(f"system file {path.name} has no components; expected at least one "
+                        "[components.NAME] table")
     comps = []
-    for name, spec in data.get("components", {}).items():
+    for name, spec in components.items():
+        if not NAME.fullmatch(name):
+            problems.append(f"component name {name!r} is invalid; expected letters, digits, "
+                            "'_' and '-'")
+            continue
         if not isinstance(spec, dict):
             problems.append(f"component {name!r} must be a table; got {spec!r}")
             continue
@@ -217,10 +247,21 @@ def load_system(path: str | Path, fmu_log: bool = False) -> tuple[System, Settin
         if len(kinds) != 1:
             problems.append(f"component {name!r} needs exactly one of fmu, python, csv")
             continue
+        if not isinstance(spec[kinds[0]], str) or not spec[kinds[0]]:
+            problems.append(f"component {name!r}: {kinds[0]} = {spec[kinds[0]]!r} is invalid; "
+                            "expected a non-empty string")
+            continue
         params = spec.get("parameters", {})
+        if not isinstance(params, dict):
+            problems.append(f"component {name!r}: parameters = {params!r} is invalid; "
+                            "expected a table")
+            continue
         extra = [k for k in FMU_KEYS if k in spec]
         if extra and "fmu" not in spec:
             problems.append(f"component {name!r}: {', '.join(extra)} apply to FMUs only")
+            continue
+        if "csv" in spec and params:
+            problems.append(f"component {name!r}: a csv component takes no parameters")
             continue
         try:
             if "fmu" in spec:
@@ -235,9 +276,21 @@ def load_system(path: str | Path, fmu_log: bool = False) -> tuple[System, Settin
         except Exception as e:  # noqa: BLE001 - FMUError and a user's constructor errors
             problems.append(str(e))
     conns = []
-    for i, c in enumerate(data.get("connections", [])):
-        if set(c) != {"from", "to"}:
-            problems.append(f"connections[{i}] needs exactly 'from' and 'to'; got {sorted(c)}")
+    links = data.get("connections", [])
+    if not isinstance(links, list):
+        problems.append(f"connections = {links!r} is invalid; expected [[connections]] tables")
+        links = []
+    for i, c in enumerate(links):
+        if not isinstance(c, dict) or set(c) != {"from", "to"}:
+            got = sorted(c) if isinstance(c, dict) else repr(c)
+            problems.append(f"connections[{i}] needs exactly 'from' and 'to'; got {got}")
+            continue
+        sides = [c["from"], c["to"]]
+        if not all(isinstance(v, str) or (isinstance(v, list) and v
+                                          and all(isinstance(e, str) for e in v))
+                   for v in sides):
+            problems.append(f"connections[{i}]: from = {c['from']!r}, to = {c['to']!r}; "
+                            "expected 'component.variable' strings or lists of them")
             continue
         conns.append((c["from"], c["to"]))
     problems += _type_csv_columns(comps, conns)
@@ -246,12 +299,8 @@ def load_system(path: str | Path, fmu_log: bool = False) -> tuple[System, Settin
             c.terminate()
         raise ConfigurationError(problems)
     system = System(comps, conns)
-    try:
-        settings = Settings(stop_time=float(exp.get("stop_time", 1.0)),
-                            step=float(exp.get("step", 0.01)),
-                            start_time=float(exp.get("start_time", 0.0)),
-                            algorithm=str(exp.get("algorithm", "jacobi")),
-                            order=exp.get("order"), record=exp.get("record"))
-    except (TypeError, ValueError) as e:
-        raise ConfigurationError(f"experiment settings of {path.name} are invalid: {e}") from None
+    settings = Settings(stop_time=exp.get("stop_time", 1.0), step=exp.get("step", 0.01),
+                        start_time=exp.get("start_time", 0.0),
+                        algorithm=exp.get("algorithm", "jacobi"), order=exp.get("order"),
+                        record=exp.get("record"))
     return system, settings

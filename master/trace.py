@@ -5,7 +5,8 @@ plain float literals (shortest round-trip ``repr``), booleans as 0/1, integers e
 included). Strings are quoted CSV fields (``"`` doubled); Binary values are hex. It is written
 incrementally, so a run that fails at step k leaves rows 0..k on disk; the sidecar
 ``<name>.meta.json`` says how the run ended and the type of every column, which
-:func:`read_trace` uses to read the values back exactly.
+:func:`read_trace` uses to read the values back exactly. Parquet is streamed by row groups
+beside it; neither keeps the run in memory.
 """
 
 from __future__ import annotations
@@ -39,15 +40,20 @@ def format_value(value: Value) -> str:
     return repr(float(value))
 
 
+#: Rows per Parquet row group (and the most rows a streamed trace holds in memory).
+ROW_GROUP = 16384
+
+
 def _series(values: list, kind: str) -> pd.Series:
+    if kind == "uint64":
+        return pd.Series(np.array(values, dtype=np.uint64))
     if kind == "integer":
-        try:
-            return pd.Series(np.array(values, dtype=np.int64))
-        except OverflowError:
+        for dtype in (np.int64, np.uint64):
             try:
-                return pd.Series(np.array(values, dtype=np.uint64))
+                return pd.Series(np.array(values, dtype=dtype))
             except OverflowError:
-                return pd.Series(values, dtype=object)
+                continue
+        return pd.Series(values, dtype=object)
     if kind == "boolean":
         return pd.Series(values, dtype=bool)
     if kind in ("string", "binary"):
@@ -55,8 +61,28 @@ def _series(values: list, kind: str) -> pd.Series:
     return pd.Series(values, dtype=float)
 
 
+def _frame(columns: list[str], types: list[str], rows: list[list]) -> pd.DataFrame:
+    cols = list(zip(*rows)) if rows else [[] for _ in range(len(columns) + 1)]
+    data = {"time": pd.Series(cols[0], dtype=float)}
+    for name, kind, values in zip(columns, types, cols[1:]):
+        data[name] = _series(list(values), kind)
+    return pd.DataFrame(data)
+
+
+def _arrow_schema(columns: list[str], types: list[str]):
+    import pyarrow as pa
+
+    arrow = {"real": pa.float64(), "integer": pa.int64(), "uint64": pa.uint64(),
+             "boolean": pa.bool_(), "string": pa.string(), "binary": pa.binary()}
+    return pa.schema([("time", pa.float64())] + [(c, arrow.get(t, pa.float64()))
+                                                  for c, t in zip(columns, types)])
+
+
 class TraceWriter:
-    """Collect rows in memory and append them to a CSV file as they come.
+    """Write a trace as it comes: CSV row by row, Parquet by row groups.
+
+    Memory does not grow with the run: at most :data:`ROW_GROUP` rows are held (for the
+    next Parquet row group), unless ``keep`` asks for every row (:meth:`frame`).
 
     Parameters
     ----------
@@ -65,51 +91,89 @@ class TraceWriter:
     path : path-like, optional
         CSV file to write; ``None`` keeps the trace in memory only.
     types : list of str, optional
-        The kind of each column (``"real"``, ``"integer"``, ``"boolean"``, ``"string"``,
-        ``"binary"``); default all real.
+        The kind of each column (``"real"``, ``"integer"``, ``"uint64"``, ``"boolean"``,
+        ``"string"``, ``"binary"``); default all real.
+    parquet : bool
+        Also stream ``<path>.parquet`` (when pyarrow is installed).
+    keep : bool, optional
+        Keep every row for :meth:`frame`; default only when there is no ``path``.
     """
 
     def __init__(self, columns: list[str], path: str | os.PathLike | None = None,
-                 types: list[str] | None = None):
+                 types: list[str] | None = None, parquet: bool = False,
+                 keep: bool | None = None):
         self.columns = list(columns)
         self.types = list(types) if types is not None else ["real"] * len(self.columns)
-        self.rows: list[list[Value]] = []
         self.path = Path(path) if path is not None else None
+        self.keep = self.path is None if keep is None else keep
+        self.rows: list[list[Value]] = []
+        self.count = 0
+        self._pending: list[list[Value]] = []
         self._file = None
+        self._parquet = None
         self._flushed = _time.monotonic()
         if self.path is not None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file = open(self.path, "w", newline="\n")  # noqa: SIM115 - closed in close()
             self._file.write(",".join(f'"{c}"' for c in ["time", *self.columns]) + "\n")
             self._file.flush()
+            if parquet:
+                try:
+                    import pyarrow.parquet as pq
+                except ImportError:
+                    pq = None
+                if pq is not None:
+                    self._parquet = pq.ParquetWriter(self.path.with_suffix(".parquet"),
+                                                     _arrow_schema(self.columns, self.types))
 
     def append(self, time: float, values: list[Value]) -> None:
-        """Add one row (``values`` in :attr:`columns` order); the file is flushed at least
+        """Add one row (``values`` in :attr:`columns` order); the CSV is flushed at least
         every :data:`FLUSH_EVERY` seconds and on :meth:`close`."""
         row = [time, *values]
-        self.rows.append(row)
+        self.count += 1
+        if self.keep:
+            self.rows.append(row)
         if self._file is not None:
             self._file.write(",".join(map(format_value, row)) + "\n")
             now = _time.monotonic()
             if now - self._flushed > FLUSH_EVERY:
                 self._file.flush()
                 self._flushed = now
+        if self._parquet is not None:
+            self._pending.append(row)
+            if len(self._pending) >= ROW_GROUP:
+                self._write_group()
+
+    def _write_group(self) -> None:
+        import pyarrow as pa
+
+        if self._pending:
+            df = _frame(self.columns, self.types, self._pending)
+            self._parquet.write_table(pa.Table.from_pandas(df, schema=self._parquet.schema,
+                                                           preserve_index=False))
+            self._pending = []
 
     def frame(self) -> pd.DataFrame:
-        """The trace as a DataFrame (``time`` first), each column of its type's dtype."""
-        cols = list(zip(*self.rows)) if self.rows else [[] for _ in range(len(self.columns) + 1)]
-        data = {"time": pd.Series(cols[0], dtype=float)}
-        for name, kind, values in zip(self.columns, self.types, cols[1:]):
-            data[name] = _series(list(values), kind)
-        return pd.DataFrame(data)
+        """The trace as a DataFrame (``time`` first), each column of its type's dtype: the
+        kept rows, or else the CSV read back."""
+        if self.keep or self.path is None:
+            return _frame(self.columns, self.types, self.rows)
+        return read_trace(self.path)
 
     def close(self, meta: dict | None = None) -> None:
-        """Close the CSV and write the sidecar ``.meta.json`` (run status, column types)."""
+        """Close the files and write the sidecar ``.meta.json`` (run status, column types)."""
+        if self._parquet is not None:
+            try:
+                self._write_group()
+            finally:
+                self._parquet.close()
+                self._parquet = None
         if self._file is not None:
             self._file.close()
             self._file = None
             if meta is not None:
-                meta = {**meta, "columns": dict(zip(self.columns, self.types))}
+                meta = {**meta, "rows": self.count,
+                        "columns": dict(zip(self.columns, self.types))}
                 meta_path = self.path.with_suffix(".meta.json")
                 meta_path.write_text(json.dumps(meta, indent=2, default=_jsonable) + "\n")
 
@@ -145,7 +209,7 @@ def read_trace(path: str | os.PathLike) -> pd.DataFrame:
         df = pd.read_parquet(path)
     else:
         types = column_types(path)
-        convert = {"integer": int, "string": str, "binary": bytes.fromhex}
+        convert = {"integer": int, "uint64": int, "string": str, "binary": bytes.fromhex}
         converters = {c: convert[k] for c, k in types.items() if k in convert}
         if converters:
             reals = [c for c, k in types.items() if k in ("real", "boolean")] + ["time"]
@@ -153,21 +217,11 @@ def read_trace(path: str | os.PathLike) -> pd.DataFrame:
                              converters=converters, keep_default_na=False,
                              na_values={c: ["nan", "NaN", ""] for c in reals})
             for c, k in types.items():
-                if k == "integer" and c in df:
-                    df[c] = _series(df[c].tolist(), "integer")
+                if k in ("integer", "uint64") and c in df:
+                    df[c] = _series(df[c].tolist(), k)
         else:
             df = pd.read_csv(path, quotechar='"', skipinitialspace=True)
     if len(df.columns) == 0 or df.columns[0] != "time":
         raise ValueError(f"trace {str(path)!r} has no 'time' first column; got "
                          f"{list(df.columns[:3])}")
     return df
-
-
-def write_parquet(df: pd.DataFrame, path: str | os.PathLike) -> bool:
-    """Write ``df`` as Parquet when pyarrow is installed; return whether it was written."""
-    try:
-        import pyarrow  # noqa: F401
-    except ImportError:
-        return False
-    df.to_parquet(path, index=False)
-    return True

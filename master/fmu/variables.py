@@ -88,7 +88,8 @@ def elements_of(md, enumeration_suffix: str) -> dict[str, Element]:
         declared = getattr(v, "declaredType", None)
         items = tuple((it.name, int(it.value)) for it in getattr(declared, "items", None) or [])
         for i, name in enumerate(names):
-            port = Port(name, kind, getattr(v, "unit", None) or "", has_start=v.start is not None)
+            port = Port(name, kind, getattr(v, "unit", None) or "", has_start=v.start is not None,
+                        unsigned=suffix == "UInt64")
             out[name] = Element(port, suffix, v.valueReference, i, size or 1, v.causality or "",
                                 v.variability or "", items)
     return out
