@@ -1,0 +1,159 @@
+"""Runs that are interrupted, run twice into one folder, or given code that is not a component:
+real signals to real subprocesses, and the trace, meta, exit code and temp folder after."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from cfmu import build_c_fmu, compiler
+
+from master import ConfigurationError, PythonSlave, Settings, StepError, System, run
+from master.cli import main as cosim
+from master.trace import read_trace
+
+HERE = Path(__file__).parent
+
+
+class Slow(PythonSlave):
+    """y = t, sleeping 5 ms per step (so that a signal lands mid-run)."""
+
+    def __init__(self, name):
+        super().__init__(name, outputs=["y"])
+        self.t = 0.0
+
+    def get_outputs(self):
+        return {"y": self.t}
+
+    def do_step(self, t, h):
+        time.sleep(0.005)
+        self.t = t + h
+
+
+class Exits(PythonSlave):
+    def get_outputs(self):
+        return {}
+
+    def do_step(self, t, h):
+        if t >= 0.2 - 1e-12:
+            raise SystemExit(3)
+
+
+def system_file(tmp_path: Path, with_fmu: bool) -> Path:
+    fmu = ""
+    if with_fmu:
+        build_c_fmu("probe2", tmp_path, ("CoSimulation",)).rename(tmp_path / "p.fmu")
+        fmu = '[components.p]\nfmu = "p.fmu"\n'
+    path = tmp_path / "s.toml"
+    path.write_text(f'[experiment]\nstop_time = 100.0\nstep = 0.01\n'
+                    f'[components.slow]\npython = "test_reliability:Slow"\n{fmu}')
+    return path
+
+
+def start(system: Path, out: Path, tmp: Path, *extra) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(HERE), "TMPDIR": str(tmp)}
+    return subprocess.Popen([sys.executable, "-m", "master.cli", "run", str(system), "--out",
+                             str(out), *extra], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+
+
+def wait_for_rows(csv: Path, n: int = 3, timeout: float = 30.0) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if csv.exists() and csv.read_text().count("\n") > n:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"{csv} got no rows in {timeout} s")
+
+
+@pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_ends_the_run_at_a_communication_point(tmp_path, sig, code):
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    proc = start(system_file(tmp_path, with_fmu=True), tmp_path / "out", tmp)
+    wait_for_rows(tmp_path / "out" / "trace.csv")
+    assert any(tmp.iterdir())  # the FMU is extracted there while it runs
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=60)
+    name = signal.Signals(sig).name
+    assert proc.returncode == code, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert err.startswith(f"cosim: interrupted ({name}) at t=")
+    meta = json.loads((tmp_path / "out" / "trace.meta.json").read_text())
+    assert meta["ended"].startswith(f"interrupted ({name}) at t=") and not meta["completed"]
+    tr = read_trace(tmp_path / "out" / "trace.csv")
+    assert len(tr) == meta["rows"] > 3
+    assert tr["time"].diff().iloc[1:].round(12).eq(0.01).all()  # whole rows, no gap
+    assert (tr["slow.y"] - tr["time"]).abs().max() < 1e-12
+    assert list(tmp.iterdir()) == []  # extraction folder removed
+    assert not (tmp_path / "out" / ".lock").exists()
+
+
+def test_a_second_run_into_the_same_folder_is_refused_naming_the_holder(tmp_path):
+    system = system_file(tmp_path, with_fmu=False)
+    proc = start(system, tmp_path / "out", tmp_path)
+    try:
+        wait_for_rows(tmp_path / "out" / "trace.csv")
+        second = start(system, tmp_path / "out", tmp_path, "--overwrite")
+        _, err = second.communicate(timeout=60)
+        assert second.returncode == 1
+        assert f"is in use by pid {proc.pid}" in err and "Traceback" not in err
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=60)
+
+
+def test_a_used_folder_is_refused_without_overwrite_and_replaced_with_it(tmp_path, capsys):
+    system = tmp_path / "s.toml"
+    system.write_text('[experiment]\nstop_time = 0.2\nstep = 0.1\n'
+                      '[components.slow]\npython = "test_reliability:Slow"\n')
+    assert cosim(["run", str(system), "--out", str(tmp_path / "out")]) == 0
+    assert cosim(["run", str(system), "--out", str(tmp_path / "out")]) == 1
+    assert "holds a previous run (trace.csv, trace.meta.json, trace.parquet); pass " \
+           "--overwrite" in capsys.readouterr().err
+    system.write_text(system.read_text().replace("0.2", "0.3"))
+    assert cosim(["run", str(system), "--out", str(tmp_path / "out"), "--overwrite"]) == 0
+    assert len(read_trace(tmp_path / "out" / "trace.csv")) == 4
+    (tmp_path / "out" / "notes.txt").write_text("mine")
+    assert cosim(["run", str(system), "--out", str(tmp_path / "out"), "--overwrite"]) == 1
+    assert "holds files this command did not write (notes.txt)" in capsys.readouterr().err
+    assert (tmp_path / "out" / "notes.txt").read_text() == "mine"
+
+
+def test_system_exit_in_a_slave_is_a_failure_naming_it(tmp_path):
+    with pytest.raises(StepError, match="component 'x' failed at t=0.2: SystemExit: 3") as e:
+        run(System([Exits("x")]), Settings(stop_time=1.0, step=0.1),
+            out_csv=tmp_path / "trace.csv")
+    meta = json.loads((tmp_path / "trace.meta.json").read_text())
+    assert meta["ended"].startswith("failed at t=0.2") and not meta["completed"]
+    assert e.value.result.rows == 3
+
+
+def test_python_components_must_be_component_subclasses(tmp_path):
+    from master.systemfile import load_system
+
+    path = tmp_path / "s.toml"
+    path.write_text('[components.ls]\npython = "os:system"\n')
+    with pytest.raises(ConfigurationError, match=r"python = 'os:system' is a "
+                                                 r"builtin_function_or_method; expected a "
+                                                 r"master.Component subclass"):
+        load_system(path)
+
+
+def test_a_streamed_trace_keeps_no_rows_unless_asked(tmp_path):
+    res = run(System([Slow("s")]), Settings(stop_time=0.05, step=0.01),
+              out_csv=tmp_path / "t.csv", parquet=True)
+    assert res.writer.rows == [] and res.rows == 6
+    assert res.trace["s.y"].round(12).tolist() == [0, 0.01, 0.02, 0.03, 0.04, 0.05]
+    import pandas as pd
+
+    pq = pd.read_parquet(tmp_path / "t.parquet")
+    assert pq["s.y"].round(12).tolist() == res.trace["s.y"].round(12).tolist()
+    kept = run(System([Slow("s")]), Settings(stop_time=0.05, step=0.01),
+               out_csv=tmp_path / "k.csv", keep=True)
+    assert len(kept.writer.rows) == 6
