@@ -94,9 +94,9 @@ def main() -> None:
         xn = tr[STATES].to_numpy() / Sx
         un = tr["controller.u"].to_numpy() / 1500.0
         J = float(np.sum(Qn * np.sum(xn ** 2, axis=1) + Rn * un ** 2))
-        st = tr["controller.solve_time"].to_numpy() * 1e3
+        st = runs.metrics[name]["solve_time_median_ms"]
         print(f"{name:<24} body acc RMS {met['body_acc_rms']:.3f} m/s^2, u max "
-              f"{met['u_max']:.0f} N, cost J = {J:.4g}, controller median {np.median(st):.4f} ms")
+              f"{met['u_max']:.0f} N, cost J = {J:.4g}, controller median {st:.4f} ms")
 
 
 if __name__ == "__main__":

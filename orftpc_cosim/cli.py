@@ -12,22 +12,34 @@ import sys
 import warnings
 from pathlib import Path
 
-from master.errors import MasterError
+from master.errors import InterruptError, MasterError
+from master.interrupt import signals_handled
 from orftpc_cosim.errors import OrftpcError
+
+#: What ``run`` writes into its folder (and ``--overwrite`` replaces).
+RUN_OUTPUTS = ["trace.csv", "trace.meta.json", "metrics.json", "variants", "*.png"]
 
 
 def _run(args: argparse.Namespace) -> int:
-    from orftpc_cosim.metrics import table2
-    from orftpc_cosim.plots import plot_all
-    from orftpc_cosim.runner import metric_columns, run_scenario
+    from master.outdir import claimed
+    from orftpc_cosim.runner import run_scenario
     from orftpc_cosim.scenario import load_scenario
 
     scn = load_scenario(args.scenario)
-    out = Path(args.out)
-    print(f"scenario {args.scenario}: {len(scn.variants)} variant(s), Ts = {scn.Ts} s, "
-          f"{scn.stop_time} s, {scn.algorithm}; writing to {out}/")
-    res = run_scenario(scn, out, Path(args.scenario).resolve().parent,
-                       progress=None if not args.quiet else False, variants=args.variant)
+    with claimed(args.out, RUN_OUTPUTS, args.overwrite) as out:
+        print(f"scenario {args.scenario}: {len(scn.variants)} variant(s), Ts = {scn.Ts} s, "
+              f"{scn.stop_time} s, {scn.algorithm}; writing to {out}/")
+        res = run_scenario(scn, out, Path(args.scenario).resolve().parent,
+                           progress=None if not args.quiet else False, variants=args.variant)
+        _report(args, scn, res, out)
+    return 0
+
+
+def _report(args: argparse.Namespace, scn, res, out: Path) -> None:
+    from orftpc_cosim.metrics import table2
+    from orftpc_cosim.plots import plot_all
+    from orftpc_cosim.runner import metric_columns
+
     print(table2(res.metrics))
     for name, m in res.metrics.items():
         if "mpc_status_counts" in m:
@@ -38,7 +50,6 @@ def _run(args: argparse.Namespace) -> int:
         figs = plot_all(res.traces, out, umax, scn.zmax, metric_columns(scn))
         print("figures: " + ", ".join(str(p) for p in figs))
     print(f"trace: {out / 'trace.csv'}\nmetrics: {out / 'metrics.json'}")
-    return 0
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -62,7 +73,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="orftpc-cosim",
         description="FMU-based co-simulation of observer-based robust fault-tolerant "
-                    "predictive control (ORFTPC) of a quarter-car suspension.")
+                    "predictive control (ORFTPC) of a quarter-car suspension.",
+        epilog="Scenario files are code, like a Makefile: a [plant] fmu runs that FMU's native "
+               "code. Run only scenarios and FMUs you trust.")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("run", help="run a scenario file: traces, metrics.json, figures",
                        description="Run every variant of a scenario on the same road and "
@@ -72,6 +85,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--variant", action="append", help="run only this variant (repeatable)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the previous run in DIR (refused without it)")
     p.set_defaults(func=_run)
     b = sub.add_parser("build-fmus", help="build the shipped plant FMUs",
                        description="Build QuarterCar.fmu (and LinearQuarterCar.fmu) into DIR.")
@@ -84,11 +99,20 @@ def main(argv: list[str] | None = None) -> int:
     s.set_defaults(func=_show)
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-    try:
-        return args.func(args)
-    except (OrftpcError, MasterError, KeyError, FileNotFoundError) as e:
-        print(f"orftpc-cosim: error: {e}", file=sys.stderr)
-        return 1
+    with signals_handled():
+        try:
+            return args.func(args)
+        except InterruptError as e:
+            where = f" at t={e.time:g}" if hasattr(e, "time") else ""
+            print(f"orftpc-cosim: {e}{where}; the traces up to there are kept, no "
+                  "metrics.json", file=sys.stderr)
+            return e.exit_code
+        except (OrftpcError, MasterError, OSError, ValueError) as e:
+            print(f"orftpc-cosim: error: {e}", file=sys.stderr)
+            return 1
+        except Exception as e:  # noqa: BLE001 - one line for anything, never a traceback
+            print(f"orftpc-cosim: error: {type(e).__name__}: {e}", file=sys.stderr)
+            return 1
 
 
 if __name__ == "__main__":

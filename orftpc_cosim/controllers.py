@@ -7,6 +7,7 @@ point; between its ``do_step`` and the next inputs it holds its outputs (zero-or
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,6 +28,9 @@ from orftpc_cosim.offline_mpc import OfflineRobustMPC, geometric_states
 
 OBSERVERS = ("descriptor", "dynamic-fault", "true-state")
 MPC_MODES = ("online", "offline")
+LYAPUNOV = ("parameter-dependent", "common")
+#: The largest weight a setting takes: beyond it the normalized LMIs cannot be posed.
+LARGEST = 1e12
 
 
 class Passive(PythonSlave):
@@ -124,34 +128,55 @@ class ORFTPCSettings:
     """Size ratio of consecutive offline levels, in ``(0, 1)``."""
 
     def problems(self) -> list[str]:
-        """Every invalid setting."""
+        """Every invalid setting, each naming the key, what is expected and what was given."""
         out = []
+
+        def need(name: str, ok: bool, expected: str) -> None:
+            if not ok:
+                out.append(f"controller {name} = {getattr(self, name)!r} is invalid; "
+                           f"expected {expected}")
+
+        def positive(x) -> bool:
+            return _finite(x) and 0 < x <= LARGEST
+
         if self.observer not in OBSERVERS:
             out.append(f"controller observer {self.observer!r} is unknown; expected one of "
                        f"{list(OBSERVERS)}")
-        for name in ("Q", "umax", "beta", "road_weight"):
-            if not getattr(self, name) > 0:
-                out.append(f"controller {name} = {getattr(self, name)!r} must be > 0")
-        inc = np.atleast_1d(np.asarray(self.fault_increment, float))
-        if not np.all(inc > 0):
-            out.append(f"controller fault_increment = {self.fault_increment!r} must be > 0")
-        if not self.R > 0:
-            out.append(f"controller R = {self.R!r} must be > 0")
-        if not 0 < self.decay <= 1:
-            out.append(f"controller decay = {self.decay!r} must be in (0, 1]")
+        for name in ("Q", "R", "umax", "beta", "road_weight"):
+            need(name, positive(getattr(self, name)), f"a number in (0, {LARGEST:g}]")
+        need("noise_weight", positive(self.noise_weight), f"a number in (0, {LARGEST:g}]")
+        need("fault_error_weight", _finite(self.fault_error_weight)
+             and 0 <= self.fault_error_weight <= LARGEST, f"a number in [0, {LARGEST:g}]")
+        inc = self.fault_increment if isinstance(self.fault_increment, list) \
+            else [self.fault_increment]
+        need("fault_increment", bool(inc) and all(positive(v) for v in inc),
+             f"a number in (0, {LARGEST:g}] or a list of them, one per sensor")
+        need("decay", _finite(self.decay) and 0 < self.decay <= 1, "a number in (0, 1]")
+        if self.lyapunov not in LYAPUNOV:
+            out.append(f"controller lyapunov {self.lyapunov!r} is unknown; expected one of "
+                       f"{list(LYAPUNOV)}")
+        need("disturbance_weight", self.disturbance_weight is None
+             or positive(self.disturbance_weight), f"a number in (0, {LARGEST:g}] or absent")
+        need("state_scale", isinstance(self.state_scale, list) and len(self.state_scale) == 4
+             and all(positive(v) for v in self.state_scale), "4 numbers > 0 (one per state)")
         if self.mpc not in MPC_MODES:
             out.append(f"controller mpc {self.mpc!r} is unknown; expected one of "
                        f"{list(MPC_MODES)}")
         if self.mpc == "offline":
-            n = len(self.state_scale)
-            if self.offline_state is None or len(self.offline_state) != n:
-                out.append(f"controller offline_state must list {n} numbers with mpc = "
-                           f"'offline'; got {self.offline_state!r}")
-            if not self.offline_levels >= 1:
-                out.append(f"controller offline_levels = {self.offline_levels!r} must be >= 1")
-            if not 0 < self.offline_ratio < 1:
-                out.append(f"controller offline_ratio = {self.offline_ratio!r} must be in (0, 1)")
+            n = 4
+            need("offline_state", isinstance(self.offline_state, list)
+                 and len(self.offline_state) == n and all(_finite(v) for v in self.offline_state)
+                 and any(v != 0 for v in self.offline_state),
+                 f"{n} finite numbers, not all zero, with mpc = 'offline'")
+            need("offline_levels", isinstance(self.offline_levels, int)
+                 and 1 <= self.offline_levels <= 1000, "an integer in [1, 1000]")
+            need("offline_ratio", _finite(self.offline_ratio) and 0 < self.offline_ratio < 1,
+                 "a number in (0, 1)")
         return out
+
+
+def _finite(x) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
 
 
 def design_observer(model: LPVModel, s: ORFTPCSettings) -> ObserverDesign:
@@ -203,7 +228,7 @@ class ORFTPCController(PythonSlave):
     Inputs ``y_f[1..ny]`` (``x[1..nx]`` for ``true-state``), ``w`` with preview. Outputs ``u``
     and the diagnostics ``mpc_status`` (0 optimal, 1 skipped, 2 inaccurate, 3 failed, 4 outside
     the offline levels: see
-    :data:`~orftpc_cosim.mpc.STATUS_CODES`), ``solve_time``, ``gamma`` (0 until the first
+    :data:`~orftpc_cosim.mpc.STATUS_CODES`), ``gamma`` (0 until the first
     certified solve), ``rho[r]``,
     ``xhat[i]``, ``fhat[j]``.
 
@@ -230,7 +255,7 @@ class ORFTPCController(PythonSlave):
             [f"y_f[{j + 1}]" for j in range(ny)]
         if settings.preview:
             inputs.append("w")
-        outputs = (["u", "mpc_status", "solve_time", "gamma"]
+        outputs = (["u", "mpc_status", "gamma"]
                    + [f"rho[{r + 1}]" for r in range(model.n_vertices)]
                    + [f"xhat[{i + 1}]" for i in range(nx)] + [f"fhat[{j + 1}]" for j in range(ny)])
         super().__init__(name, inputs=inputs, outputs=outputs)
@@ -258,6 +283,9 @@ class ORFTPCController(PythonSlave):
                                  fast=settings.fast)
         self._fresh = False
         self._out = dict.fromkeys(outputs, 0.0)
+        #: Wall time of every MPC solve [s]: for the metrics, never the trace (a seeded run's
+        #: trace is reproducible byte for byte).
+        self.solve_times: list[float] = []
         self._last = None
 
     def set_inputs(self, values) -> None:
@@ -277,10 +305,10 @@ class ORFTPCController(PythonSlave):
             xn, fn = self.observer.estimate(yn)
         rho = m.weights(xn)
         sol = self.mpc.solve(xn)
+        self.solve_times.append(sol.solve_time)
         u = float(sol.u[0]) * float(m.Su[0, 0])
         self._last = (sol.u, yn, w, rho)
         out = {"u": u, "mpc_status": float(STATUS_CODES[sol.status]),
-               "solve_time": sol.solve_time,
                "gamma": sol.gamma if np.isfinite(sol.gamma) else 0.0}
         out.update({f"rho[{r + 1}]": float(v) for r, v in enumerate(rho)})
         out.update({f"xhat[{i + 1}]": float(v) for i, v in enumerate(m.Sx @ xn)})

@@ -16,8 +16,10 @@ import numpy as np
 import pandas as pd
 
 from fmu_models import cached_fmu
-from master import Settings, System, load_fmu, run
+from master import MasterError, Settings, System, load_fmu, run
+from master.trace import TraceWriter
 from orftpc_cosim.controllers import ORFTPCController, Passive, StateFeedbackLQR
+from orftpc_cosim.errors import OrftpcError, ScenarioError
 from orftpc_cosim.faults import FaultBlock
 from orftpc_cosim.lpv import QUARTER_CAR_SX, quarter_car_lpv
 from orftpc_cosim.metrics import compute_metrics
@@ -79,7 +81,6 @@ class ScenarioResult:
 
     traces: dict[str, pd.DataFrame] = field(default_factory=dict)
     metrics: dict[str, dict] = field(default_factory=dict)
-    notes: dict[str, str] = field(default_factory=dict)
 
 
 def metric_columns(scn: Scenario) -> dict[str, str]:
@@ -90,19 +91,49 @@ def metric_columns(scn: Scenario) -> dict[str, str]:
             "u": "controller.u"}
 
 
+def build_systems(scn: Scenario, base: Path, variants: list[str] | None = None
+                  ) -> dict[str, System]:
+    """Every variant's system (or the named ones'), built before anything runs: a typo in
+    the last variant shows before the first has run. Every problem of every variant is in
+    one :class:`ScenarioError`.
+
+    Raises
+    ------
+    ScenarioError
+        For unknown variant names, and every variant whose system cannot be built (its LMI
+        infeasible, its plant FMU unreadable, a port missing), each named.
+    """
+    known = [v.name for v in scn.variants]
+    unknown = [n for n in variants or [] if n not in known]
+    if unknown:
+        raise ScenarioError([f"--variant {n!r} is not in the scenario; expected one of "
+                             f"{known}" for n in unknown], scn.source)
+    systems, problems = {}, []
+    for v in scn.variants:
+        if variants and v.name not in variants:
+            continue
+        try:
+            systems[v.name] = build_system(scn, v, base)
+        except (OrftpcError, MasterError) as e:
+            problems.append(f"variant {v.name!r}: {e}")
+    if problems:
+        raise ScenarioError(problems, scn.source)
+    return systems
+
+
 def run_scenario(scn: Scenario, out: Path | None, base: Path, progress=None,
                  variants: list[str] | None = None) -> ScenarioResult:
     """Run every variant (or the named ones) and write traces and ``metrics.json``.
 
-    Each variant's trace is written incrementally to ``out/variants/<name>/trace.csv``; at the
-    end ``out/trace.csv`` holds all of them side by side (``<variant>.<component>.<var>``).
-    A failing variant keeps its trace and stops the run with the master's error.
+    Every variant's system is built first (:func:`build_systems`). Each variant's trace is
+    written incrementally to ``out/variants/<name>/trace.csv``; at the end ``out/trace.csv``
+    holds all of them side by side (``<variant>.<component>.<var>``) and ``metrics.json``
+    is written: it exists only for a run that finished. A failing or interrupted variant
+    keeps its trace and stops the run with the master's error.
     """
     res = ScenarioResult()
-    for v in scn.variants:
-        if variants and v.name not in variants:
-            continue
-        system = build_system(scn, v, base)
+    for name, system in build_systems(scn, base, variants).items():
+        v = next(x for x in scn.variants if x.name == name)
         csv = None if out is None else out / "variants" / v.name / "trace.csv"
         result = run(system, Settings(stop_time=scn.stop_time, step=scn.Ts,
                                       algorithm=scn.algorithm, progress=progress),
@@ -115,7 +146,7 @@ def run_scenario(scn: Scenario, out: Path | None, base: Path, progress=None,
                  wall_time_s={k: round(t, 4) for k, t in result.wall_time.items()})
         if v.controller == "orftpc":
             ctrl = system.components["controller"]
-            st = result.trace["controller.solve_time"].to_numpy()
+            st = np.asarray(ctrl.solve_times)
             m.update(mpc_status_counts=ctrl.counts, observer=v.settings.observer,
                      mpc=v.settings.mpc,
                      solve_time_median_ms=float(np.median(st) * 1e3),
@@ -127,8 +158,6 @@ def run_scenario(scn: Scenario, out: Path | None, base: Path, progress=None,
         out.mkdir(parents=True, exist_ok=True)
         wide = pd.concat([df.set_index("time").add_prefix(f"{n}.") for n, df in
                           res.traces.items()], axis=1)
-        from master.trace import TraceWriter
-
         w = TraceWriter(list(wide.columns), out / "trace.csv")
         for row in wide.itertuples(index=True):  # the index is the time
             w.append(row[0], list(row[1:]))

@@ -8,6 +8,8 @@ rejected with their dotted name, every problem at once. See ``examples/paper.tom
 
 from __future__ import annotations
 
+import math
+import re
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -20,6 +22,10 @@ from orftpc_cosim.quarter_car import STATE_NAMES, QuarterCarParameters
 from orftpc_cosim.roads import ISO8608, Bump, PaperFormula, Sine
 
 BUILTIN_PLANTS = ("QuarterCar", "LinearQuarterCar")
+#: The most control samples a scenario runs.
+MAX_SAMPLES = 10**7
+#: Variant names become folder names.
+VARIANT_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]*")
 CONTROLLERS = ("passive", "lqr", "orftpc")
 #: Ports the controller side expects of a plant; ``[plant.ports]`` maps them to its names.
 PLANT_PORTS = ("u", "w", *STATE_NAMES, "body_acc", "tire_force")
@@ -51,6 +57,10 @@ def _check(table: dict, schema: dict[str, type], where: str, problems: list[str]
             names = " or ".join(k.__name__ for k in kinds)
             problems.append(f"key {where}.{key} has the wrong type; expected {names}, "
                             f"got {type(value).__name__} {value!r}")
+            continue
+        if number and not math.isfinite(value):
+            problems.append(f"key {where}.{key} = {value!r} is invalid; expected a finite "
+                            "number")
             continue
         out[key] = float(value) if kinds[0] is float and number else value
     return out
@@ -121,7 +131,10 @@ def load_scenario(path: str | Path) -> Scenario:
     if not path.is_file():
         raise ScenarioError(f"scenario file {str(path)!r} does not exist", str(path))
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as e:
+        raise ScenarioError(f"not UTF-8 text ({e.reason} at byte {e.start})", str(path)) \
+            from None
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"not valid TOML: {e}", str(path)) from None
     return parse_scenario(data, str(path))
@@ -137,9 +150,16 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
                                              "algorithm": str}, "simulation", p)
     Ts, stop = sim.get("Ts", 0.01), sim.get("stop_time", 4.0)
     if not Ts > 0:
-        p.append(f"simulation.Ts = {Ts} must be > 0")
+        p.append(f"simulation.Ts = {Ts} is invalid; expected > 0")
     elif not stop > 0 or abs(stop / Ts - round(stop / Ts)) > 1e-9 * stop / Ts:
-        p.append(f"simulation.stop_time = {stop} must be a positive multiple of Ts = {Ts}")
+        p.append(f"simulation.stop_time = {stop} is invalid; expected a positive multiple of "
+                 f"Ts = {Ts}")
+    elif stop / Ts > MAX_SAMPLES:
+        p.append(f"simulation.stop_time = {stop} is {stop / Ts:.3g} samples of Ts = {Ts}; "
+                 f"expected at most {MAX_SAMPLES:.0e}")
+    if sim.get("algorithm", "jacobi") not in ("jacobi", "gauss-seidel"):
+        p.append(f"simulation.algorithm = {sim['algorithm']!r} is unknown; expected 'jacobi' "
+                 "or 'gauss-seidel'")
     plant = _check(top.get("plant", {}), {"fmu": str, "parameters": dict, "ports": dict},
                    "plant", p)
     params = _check(plant.get("parameters", {}),
@@ -147,6 +167,10 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
                                         "max_substep")}, "plant.parameters", p)
     ports = _check(plant.get("ports", {}), dict.fromkeys(PLANT_PORTS, str), "plant.ports", p)
     ports = {k: ports.get(k, k) for k in PLANT_PORTS}
+    for k, v in params.items():
+        if not v > 0 and not (v == 0 and k in ("Ns", "cs", "cus")):
+            p.append(f"plant.parameters.{k} = {v} is invalid; expected > 0"
+                     + (" (or 0)" if k in ("Ns", "cs", "cus") else ""))
     sensors_t = _check(top.get("sensors", {}), {"outputs": list}, "sensors", p)
     sensors = sensors_t.get("outputs", ["x3", "x4"])
     p += _sensor_problems(sensors, "sensors.outputs")
@@ -167,7 +191,10 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
         faults.append(fault)
     defaults = _check(top.get("controller", {}), _SETTINGS_SCHEMA, "controller", p)
     variants = []
-    for i, v in enumerate(top.get("variants", [{"name": "passive", "controller": "passive"}])):
+    given = top.get("variants", [{"name": "passive", "controller": "passive"}])
+    if not given:
+        p.append("variants is empty; expected at least one [[variants]] table")
+    for i, v in enumerate(given):
         where = f"variants[{i}]"
         if not isinstance(v, dict):
             p.append(f"{where} must be a table")
@@ -179,8 +206,11 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
         p += _sensor_problems(vs, f"{where}.sensors")
         if ctrl not in CONTROLLERS:
             p.append(f"{where}.controller {ctrl!r} is unknown; expected one of {list(CONTROLLERS)}")
-        if "." in name or name in (x.name for x in variants):
-            p.append(f"{where}.name {name!r} must be unique and contain no '.'")
+        if not VARIANT_NAME.fullmatch(name) or name in ("..", "."):
+            p.append(f"{where}.name {name!r} is invalid; expected letters, digits and '_-' "
+                     "(it names a folder)")
+        elif name in (x.name for x in variants):
+            p.append(f"{where}.name {name!r} is used twice; expected unique names")
         settings = ORFTPCSettings(**{**defaults, **kw})
         p += [f"{where}: {m}" for m in settings.problems()]
         if faults and vs != sensors:
@@ -188,6 +218,8 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
                   for f in faults if f.sensor > len(vs)]
         variants.append(Variant(name, ctrl, settings, list(vs)))
     zmax = _check(top.get("metrics", {}), {"zmax": float}, "metrics", p).get("zmax", 0.04)
+    if not zmax > 0:
+        p.append(f"metrics.zmax = {zmax} is invalid; expected > 0")
     try:
         model_params = QuarterCarParameters.from_overrides(
             {k: v for k, v in params.items() if k != "max_substep"})
@@ -207,12 +239,15 @@ def _sensor_problems(sensors: list, where: str) -> list[str]:
     bad = [s for s in sensors if s not in STATE_NAMES]
     if not sensors:
         return [f"{where} is empty; expected one or more of {list(STATE_NAMES)}"]
-    return [f"{where} names {s!r}; expected one of {list(STATE_NAMES)}" for s in bad]
+    if bad:
+        return [f"{where} names {s!r}; expected one of {list(STATE_NAMES)}" for s in bad]
+    twice = sorted({s for s in sensors if sensors.count(s) > 1})
+    return [f"{where} names {s!r} twice; expected each sensor once" for s in twice]
 
 
 def _road(table: dict, Ts: float, p: list[str]):
     kind = table.get("kind", "bump")
-    if kind not in _ROADS:
+    if not isinstance(kind, str) or kind not in _ROADS:
         p.append(f"road.kind {kind!r} is unknown; expected one of {sorted(_ROADS)}")
         return None
     cls, schema = _ROADS[kind]

@@ -74,9 +74,10 @@ def test_port_mapping_to_a_missing_variable_is_named(tmp_path, quarter_car_fmu):
     shutil.copy(quarter_car_fmu, tmp_path / "p.fmu")
     scn = parse_scenario({"plant": {"fmu": "p.fmu", "ports": {"u": "F_act"}},
                           "variants": [{"name": "p", "controller": "passive"}]})
-    from master import ConfigurationError
+    from orftpc_cosim.errors import ScenarioError
 
-    with pytest.raises(ConfigurationError, match="variable 'F_act' of component 'plant'"):
+    with pytest.raises(ScenarioError, match="variant 'p': connection controller.u -> "
+                                            "plant.F_act: variable 'F_act' of component 'plant'"):
         run_scenario(scn, None, tmp_path)
 
 
