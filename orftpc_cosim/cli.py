@@ -61,10 +61,14 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    data = json.loads(Path(args.metrics).read_text())
+    try:
+        data = json.loads(Path(args.metrics).read_text())["variants"]
+    except (ValueError, KeyError, TypeError):
+        raise ValueError(f"{args.metrics!r} is not a metrics.json of orftpc-cosim run (no "
+                         "'variants' table)") from None
     from orftpc_cosim.metrics import table2
 
-    print(table2(data["variants"]))
+    print(table2(data))
     return 0
 
 

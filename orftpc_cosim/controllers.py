@@ -162,16 +162,16 @@ class ORFTPCSettings:
         if self.mpc not in MPC_MODES:
             out.append(f"controller mpc {self.mpc!r} is unknown; expected one of "
                        f"{list(MPC_MODES)}")
-        if self.mpc == "offline":
-            n = 4
+        if self.mpc == "offline" or self.offline_state is not None:
             need("offline_state", isinstance(self.offline_state, list)
-                 and len(self.offline_state) == n and all(_finite(v) for v in self.offline_state)
+                 and len(self.offline_state) == 4 and all(_finite(v) for v in self.offline_state)
                  and any(v != 0 for v in self.offline_state),
-                 f"{n} finite numbers, not all zero, with mpc = 'offline'")
-            need("offline_levels", isinstance(self.offline_levels, int)
-                 and 1 <= self.offline_levels <= 1000, "an integer in [1, 1000]")
-            need("offline_ratio", _finite(self.offline_ratio) and 0 < self.offline_ratio < 1,
-                 "a number in (0, 1)")
+                 "4 finite numbers, not all zero (required with mpc = 'offline')")
+        need("offline_levels", isinstance(self.offline_levels, int)
+             and not isinstance(self.offline_levels, bool) and 1 <= self.offline_levels <= 1000,
+             "an integer in [1, 1000]")
+        need("offline_ratio", _finite(self.offline_ratio) and 0 < self.offline_ratio < 1,
+             "a number in (0, 1)")
         return out
 
 

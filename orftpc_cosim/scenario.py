@@ -151,12 +151,14 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
     Ts, stop = sim.get("Ts", 0.01), sim.get("stop_time", 4.0)
     if not Ts > 0:
         p.append(f"simulation.Ts = {Ts} is invalid; expected > 0")
-    elif not stop > 0 or abs(stop / Ts - round(stop / Ts)) > 1e-9 * stop / Ts:
-        p.append(f"simulation.stop_time = {stop} is invalid; expected a positive multiple of "
-                 f"Ts = {Ts}")
-    elif stop / Ts > MAX_SAMPLES:
+    elif not stop > 0:
+        p.append(f"simulation.stop_time = {stop} is invalid; expected > 0")
+    elif not stop / Ts <= MAX_SAMPLES:
         p.append(f"simulation.stop_time = {stop} is {stop / Ts:.3g} samples of Ts = {Ts}; "
                  f"expected at most {MAX_SAMPLES:.0e}")
+    elif abs(stop / Ts - round(stop / Ts)) > 1e-9 * stop / Ts:
+        p.append(f"simulation.stop_time = {stop} is invalid; expected a multiple of "
+                 f"Ts = {Ts}")
     if sim.get("algorithm", "jacobi") not in ("jacobi", "gauss-seidel"):
         p.append(f"simulation.algorithm = {sim['algorithm']!r} is unknown; expected 'jacobi' "
                  "or 'gauss-seidel'")
@@ -252,6 +254,9 @@ def _road(table: dict, Ts: float, p: list[str]):
         return None
     cls, schema = _ROADS[kind]
     kw = _check({k: v for k, v in table.items() if k != "kind"}, schema, "road", p)
+    for key in ("speed_kmh", "length", "frequency", "n_waves"):
+        if key in kw and not kw[key] > 0:
+            p.append(f"road.{key} = {kw.pop(key)} is invalid; expected > 0")
     if "speed_kmh" in kw:
         kw["speed"] = kw.pop("speed_kmh") / 3.6
     try:
