@@ -157,3 +157,26 @@ def test_a_streamed_trace_keeps_no_rows_unless_asked(tmp_path):
     kept = run(System([Slow("s")]), Settings(stop_time=0.05, step=0.01),
                out_csv=tmp_path / "k.csv", keep=True)
     assert len(kept.writer.rows) == 6
+
+
+def test_a_failed_extraction_leaves_no_temp_folder(tmp_path, monkeypatch):
+    """An archive with an absolute path entry: fmpy refuses to extract it."""
+    import tempfile
+    import zipfile
+
+    from master import FMUError, load_fmu
+
+    if compiler() is None:
+        pytest.skip("no C compiler on this machine")
+    good = build_c_fmu("probe2", tmp_path, ("CoSimulation",))
+    bad = tmp_path / "bad.fmu"
+    with zipfile.ZipFile(good) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for item in zin.infolist():
+            zout.writestr(item, zin.read(item.filename))
+        zout.writestr("/etc/evil", "x")
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+    with pytest.raises(FMUError, match="cannot be extracted"):
+        run(System([load_fmu("m", bad)]), Settings(stop_time=0.1, step=0.1))
+    assert list(tmp.iterdir()) == []

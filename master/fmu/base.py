@@ -11,6 +11,7 @@ import math
 import os
 import shutil
 import sys
+import tempfile
 from collections import deque
 from collections.abc import Callable, Mapping
 from itertools import chain
@@ -160,9 +161,12 @@ class FMUComponent(Component):
     def setup(self, t0: float) -> None:
         """Extract, instantiate, set start values and initialize at ``t0``."""
         self._time = t0
+        self._unzipdir = tempfile.mkdtemp(prefix=f"fmu-{self.name}-")
         try:
-            self._unzipdir = extract(str(self.path))
+            extract(str(self.path), unzipdir=self._unzipdir)
         except Exception as e:  # noqa: BLE001 - fmpy raises plain exceptions for bad archives
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            self._unzipdir = None
             raise FMUError(f"FMU {self.label} cannot be extracted: {e}") from None
         self._slave = self._call("instantiate", self._instantiate)
         self._readers = [(self._accessor(s, vrs, n, write=False), names, tuple_getter(slots))
