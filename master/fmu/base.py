@@ -161,7 +161,7 @@ class FMUComponent(Component):
     def setup(self, t0: float) -> None:
         """Extract, instantiate, set start values and initialize at ``t0``."""
         self._time = t0
-        self._unzipdir = tempfile.mkdtemp(prefix=f"fmu-{self.name}-")
+        self._unzipdir = tempfile.mkdtemp(prefix="fmu-")
         try:
             extract(str(self.path), unzipdir=self._unzipdir)
         except Exception as e:  # noqa: BLE001 - fmpy raises plain exceptions for bad archives
