@@ -2,22 +2,42 @@
 
 import json
 import math
+from pathlib import Path
 
 import pytest
 
 from orftpc_cosim.cli import main
 
-VARIANTS = ["passive", "descriptor_road_unknown", "dynamic_fault", "dynamic_fault_offline"]
+REFERENCE = Path(__file__).parent / "reference" / "paper_metrics.json"
+#: Wall-clock figures: they differ from run to run, the regression leaves them out.
+WALL_CLOCK = ("wall_time_s", "solve_time_median_ms", "solve_time_p95_ms")
 
 
 @pytest.fixture(scope="module")
 def paper_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper")
-    args = ["run", "examples/paper.toml", "--out", str(out), "--quiet"]
-    for v in VARIANTS:
-        args += ["--variant", v]
-    assert main(args) == 0
+    assert main(["run", "examples/paper.toml", "--out", str(out), "--quiet"]) == 0
     return out, json.loads((out / "metrics.json").read_text())["variants"]
+
+
+def test_every_variant_reproduces_the_stored_reference_run(paper_run):
+    """The closed-loop regression: every metric of every variant of the paper scenario equals
+    the stored run (tests/reference/paper_metrics.json) to 1e-9 relative; the message lists
+    every difference."""
+    ref = json.loads(REFERENCE.read_text())["variants"]
+    got = paper_run[1]
+    differences = []
+    assert sorted(got) == sorted(ref)
+    for variant, metrics in ref.items():
+        for key, want in metrics.items():
+            have = got[variant].get(key)
+            same = (math.isclose(have, want, rel_tol=1e-9, abs_tol=1e-12)
+                    if isinstance(want, float) and isinstance(have, float) else have == want)
+            if not same:
+                differences.append(f"{variant}.{key}: reference {want!r}, now {have!r}")
+        extra = set(got[variant]) - set(metrics) - set(WALL_CLOCK)
+        differences += [f"{variant}.{k}: not in the reference" for k in sorted(extra)]
+    assert not differences, "\n".join(differences)
 
 
 def test_passive_matches_method_md(paper_run):
@@ -68,7 +88,7 @@ def test_offline_mode_cuts_body_acceleration_by_30_percent_with_the_road_unknown
 
 def test_outputs_are_written(paper_run):
     out, m = paper_run
-    assert set(m) == set(VARIANTS)
+    assert set(m) == set(json.loads(REFERENCE.read_text())["variants"])
     for name in ("trace.csv", "metrics.json", "control.png", "passive_vs_active.png",
                  "states.png", "fault.png"):
         assert (out / name).stat().st_size > 0
