@@ -19,12 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from orftpc_cosim.lpv import QUARTER_CAR_SX, quarter_car_lpv
-from orftpc_cosim.metrics import compute_metrics
-from orftpc_cosim.mpc import RobustMPC
-from orftpc_cosim.offline_mpc import OfflineRobustMPC, geometric_states
-from orftpc_cosim.runner import metric_columns, run_scenario
-from orftpc_cosim.scenario import load_scenario
+from orftpc_cosim.app.metrics import compute_metrics
+from orftpc_cosim.app.runner import metric_columns, run_scenario
+from orftpc_cosim.app.scenario import load_scenario
+from orftpc_cosim.control.offline import OfflineRobustMPC, geometric_states
+from orftpc_cosim.control.online import RobustMPC
+from orftpc_cosim.model.lpv import QUARTER_CAR_SX, quarter_car_lpv
 
 warnings.filterwarnings("ignore", message="Solution may be inaccurate")
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,7 +9,7 @@ from cfmu import build_c_fmu, compiler
 
 from master import PythonSlave
 from master.cli import main as cosim
-from orftpc_cosim.cli import main as orftpc
+from orftpc_cosim.app.cli import main as orftpc
 
 BAD_NUMBERS = ['"10"', "nan", "inf", "-inf", "true", "[1.0]"]
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from orftpc_cosim.faults import Fault, FaultBlock
-from orftpc_cosim.roads import ISO8608, Bump, PaperFormula, RoadBlock
+from orftpc_cosim.blocks.faults import Fault, FaultBlock
+from orftpc_cosim.blocks.roads import ISO8608, Bump, PaperFormula, RoadBlock
 
 
 def out_at(block, t, y):

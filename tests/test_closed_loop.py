@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from orftpc_cosim.cli import main
+from orftpc_cosim.app.cli import main
 
 REFERENCE = Path(__file__).parent / "reference" / "paper_metrics.json"
 #: Wall-clock figures: they differ from run to run, the regression leaves them out.

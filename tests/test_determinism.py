@@ -8,7 +8,7 @@ import subprocess
 import sys
 import time
 
-from orftpc_cosim.cli import main as orftpc
+from orftpc_cosim.app.cli import main as orftpc
 
 SEEDED = """
 [simulation]
@@ -63,7 +63,7 @@ def test_a_seeded_scenario_writes_byte_identical_traces(tmp_path):
 def test_an_interrupted_scenario_keeps_its_traces_and_writes_no_metrics(tmp_path):
     (tmp_path / "s.toml").write_text(SEEDED.format(stop=10000.0).replace(
         'name = "passive"', 'name = "first"'))
-    proc = subprocess.Popen([sys.executable, "-m", "orftpc_cosim.cli", "run",
+    proc = subprocess.Popen([sys.executable, "-m", "orftpc_cosim.app.cli", "run",
                              str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--quiet",
                              "--no-figures"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env={**os.environ, "TMPDIR": str(tmp_path)})

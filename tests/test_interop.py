@@ -8,8 +8,8 @@ import pytest
 from fmpy import simulate_fmu
 
 from master.cli import main as cosim
-from orftpc_cosim.runner import run_scenario
-from orftpc_cosim.scenario import parse_scenario
+from orftpc_cosim.app.runner import run_scenario
+from orftpc_cosim.app.scenario import parse_scenario
 
 
 def test_cosim_run_single_fmu_reproduces_fmpy(tmp_path, quarter_car_fmu):
@@ -85,7 +85,7 @@ def test_linear_plant_example_runs_the_controller_unchanged(tmp_path):
     """examples/linear_plant.toml: the same ORFTPC settings against the linear plant FMU."""
     import json
 
-    from orftpc_cosim.cli import main as orftpc
+    from orftpc_cosim.app.cli import main as orftpc
 
     out = tmp_path / "linear"
     assert orftpc(["run", "examples/linear_plant.toml", "--out", str(out), "--quiet",

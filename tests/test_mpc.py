@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
 
+from orftpc_cosim.control.online import RobustMPC
 from orftpc_cosim.errors import DimensionError
-from orftpc_cosim.mpc import RobustMPC
 
 
 def test_single_vertex_without_active_constraint_gives_the_lqr_gain():

@@ -3,17 +3,17 @@
 import numpy as np
 import pytest
 
-from orftpc_cosim.controllers import ORFTPCSettings, design_observer
+from orftpc_cosim.blocks.controller import ORFTPCSettings, design_observer
 from orftpc_cosim.errors import DimensionError, InfeasibleLMIError
-from orftpc_cosim.lmi import common_lyapunov_exists, observer_gains
-from orftpc_cosim.lpv import QUARTER_CAR_SX, LPVModel, quarter_car_lpv, stroke_weights, zoh
-from orftpc_cosim.observers import (
+from orftpc_cosim.estimation.design import common_lyapunov_exists, observer_gains
+from orftpc_cosim.estimation.observers import (
     DescriptorObserver,
     DynamicFaultObserver,
     VirtualObserver,
     descriptor_matrices,
 )
-from orftpc_cosim.quarter_car import QuarterCarParameters, continuous_matrices
+from orftpc_cosim.model.lpv import QUARTER_CAR_SX, LPVModel, quarter_car_lpv, stroke_weights, zoh
+from orftpc_cosim.model.quarter_car import QuarterCarParameters, continuous_matrices
 
 RNG = np.random.default_rng(0)
 
@@ -105,7 +105,7 @@ def test_dynamic_fault_observer_gains_are_certified():
     s = ORFTPCSettings(fault_increment=[10.0, 0.001], noise_weight=0.1, decay=1.0)
     d = design_observer(m, s)
     assert d.margin > 0 and np.isfinite(d.gamma)
-    from orftpc_cosim.observers import dynamic_fault_matrices
+    from orftpc_cosim.estimation.observers import dynamic_fault_matrices
 
     aug = dynamic_fault_matrices(m)
     W = np.diag([1.0, 10.0, 0.001])

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are, sqrtm
 
-from orftpc_cosim.controllers import ORFTPCSettings
+from orftpc_cosim.blocks.controller import ORFTPCSettings
+from orftpc_cosim.control.offline import OfflineRobustMPC, geometric_states
+from orftpc_cosim.control.online import RobustMPC
 from orftpc_cosim.errors import DimensionError, InfeasibleLMIError
-from orftpc_cosim.mpc import RobustMPC
-from orftpc_cosim.offline_mpc import OfflineRobustMPC, geometric_states
 
 #: Kothare et al. (1996) example 1: A = [[1, 0.1], [0, 1 - 0.1 K]], K in [0.1, 10].
 VERTS = [(np.array([[1, 0.1], [0, 1 - 0.1 * k]]), np.array([[0.0], [0.0787]]))

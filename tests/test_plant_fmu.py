@@ -7,7 +7,7 @@ from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 
 from master import Settings, System, load_fmu, run
-from orftpc_cosim.roads import Bump, RoadBlock
+from orftpc_cosim.blocks.roads import Bump, RoadBlock
 
 
 def rhs(t, x, u, w, p):

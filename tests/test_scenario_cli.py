@@ -2,9 +2,9 @@
 
 import pytest
 
-from orftpc_cosim.cli import main
+from orftpc_cosim.app.cli import main
+from orftpc_cosim.app.scenario import load_scenario, parse_scenario
 from orftpc_cosim.errors import ScenarioError
-from orftpc_cosim.scenario import load_scenario, parse_scenario
 
 
 def test_paper_scenario_parses():

@@ -25,7 +25,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from orftpc_cosim.errors import DimensionError
-from orftpc_cosim.quarter_car import QuarterCarParameters, continuous_matrices
+from orftpc_cosim.model.quarter_car import QuarterCarParameters, continuous_matrices
 
 
 def as_matrix(name: str, value, rows: int | None = None, cols: int | None = None) -> np.ndarray:

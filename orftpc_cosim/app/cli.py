@@ -22,8 +22,8 @@ RUN_OUTPUTS = ["trace.csv", "trace.meta.json", "metrics.json", "variants", "*.pn
 
 def _run(args: argparse.Namespace) -> int:
     from master.outdir import claimed
-    from orftpc_cosim.runner import run_scenario
-    from orftpc_cosim.scenario import load_scenario
+    from orftpc_cosim.app.runner import run_scenario
+    from orftpc_cosim.app.scenario import load_scenario
 
     scn = load_scenario(args.scenario)
     with claimed(args.out, RUN_OUTPUTS, args.overwrite) as out:
@@ -36,9 +36,9 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace, scn, res, out: Path) -> None:
-    from orftpc_cosim.metrics import table2
-    from orftpc_cosim.plots import plot_all
-    from orftpc_cosim.runner import metric_columns
+    from orftpc_cosim.app.metrics import table2
+    from orftpc_cosim.app.plots import plot_all
+    from orftpc_cosim.app.runner import metric_columns
 
     print(table2(res.metrics))
     for name, m in res.metrics.items():
@@ -66,7 +66,7 @@ def _show(args: argparse.Namespace) -> int:
     except (ValueError, KeyError, TypeError):
         raise ValueError(f"{args.metrics!r} is not a metrics.json of orftpc-cosim run (no "
                          "'variants' table)") from None
-    from orftpc_cosim.metrics import table2
+    from orftpc_cosim.app.metrics import table2
 
     print(table2(data))
     return 0

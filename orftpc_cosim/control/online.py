@@ -35,7 +35,7 @@ of the conic program, which is affine in them, so :meth:`RobustMPC.solve` comput
 with one small product and hands the compiled data straight to Clarabel at its default
 settings and tolerances (chordal decomposition on: it halves the solve time of these
 block-sparse LMIs). ``fast=False`` solves through ``Problem.solve`` instead (the naive path,
-for comparison). The offline mode of method.md 5.3 is :mod:`orftpc_cosim.offline_mpc`.
+for comparison). The offline mode of method.md 5.3 is :mod:`orftpc_cosim.control.offline`.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
 from scipy import sparse
 
 from orftpc_cosim.errors import DimensionError, InfeasibleLMIError
-from orftpc_cosim.lpv import as_matrix
+from orftpc_cosim.model.lpv import as_matrix
 
 #: Status codes recorded in traces.
 STATUS_CODES = {"optimal": 0, "skipped": 1, "inaccurate": 2, "failed": 3, "outside": 4}

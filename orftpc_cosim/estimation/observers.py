@@ -29,7 +29,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from orftpc_cosim.errors import DimensionError
-from orftpc_cosim.lpv import LPVModel, as_matrix
+from orftpc_cosim.model.lpv import LPVModel, as_matrix
 
 
 def descriptor_matrices(C: np.ndarray) -> dict[str, np.ndarray]:

@@ -14,17 +14,17 @@ import numpy as np
 from scipy.linalg import solve_discrete_are
 
 from master import PythonSlave
+from orftpc_cosim.control.offline import OfflineRobustMPC, geometric_states
+from orftpc_cosim.control.online import STATUS_CODES, RobustMPC
 from orftpc_cosim.errors import InfeasibleLMIError, ScenarioError
-from orftpc_cosim.lmi import ObserverDesign, common_lyapunov_exists, observer_gains
-from orftpc_cosim.lpv import QUARTER_CAR_SX, LPVModel
-from orftpc_cosim.mpc import STATUS_CODES, RobustMPC
-from orftpc_cosim.observers import (
+from orftpc_cosim.estimation.design import ObserverDesign, common_lyapunov_exists, observer_gains
+from orftpc_cosim.estimation.observers import (
     DescriptorObserver,
     DynamicFaultObserver,
     descriptor_matrices,
     dynamic_fault_matrices,
 )
-from orftpc_cosim.offline_mpc import OfflineRobustMPC, geometric_states
+from orftpc_cosim.model.lpv import QUARTER_CAR_SX, LPVModel
 
 OBSERVERS = ("descriptor", "dynamic-fault", "true-state")
 MPC_MODES = ("online", "offline")

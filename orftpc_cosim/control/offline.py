@@ -1,7 +1,7 @@
 r"""Offline robust MPC (method.md 5.3): Wan & Kothare (2003), the real-time mode.
 
 Offline, for states ``x_1, ..., x_N`` of decreasing size, solve the LMIs of
-:mod:`orftpc_cosim.mpc` at ``x_i`` with the nesting constraints ``M_{r,i} \preceq M_{r,i-1}``
+:mod:`orftpc_cosim.control.online` at ``x_i`` with the nesting constraints ``M_{r,i} \preceq M_{r,i-1}``
 and store the level sets and gains
 
 .. math::
@@ -30,8 +30,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from orftpc_cosim.control.online import STATUS_CODES, LMISolution, MPCSolution, RobustMPC
 from orftpc_cosim.errors import DimensionError, InfeasibleLMIError
-from orftpc_cosim.mpc import STATUS_CODES, LMISolution, MPCSolution, RobustMPC
 
 
 def geometric_states(x1, levels: int, ratio: float) -> np.ndarray:

@@ -35,7 +35,7 @@ import cvxpy as cp
 import numpy as np
 
 from orftpc_cosim.errors import DimensionError, InfeasibleLMIError
-from orftpc_cosim.lpv import as_matrix
+from orftpc_cosim.model.lpv import as_matrix
 
 
 @dataclass

@@ -18,14 +18,14 @@ import pandas as pd
 from fmu_models import cached_fmu
 from master import MasterError, Settings, System, load_fmu, run
 from master.trace import TraceWriter
-from orftpc_cosim.controllers import ORFTPCController, Passive, StateFeedbackLQR
+from orftpc_cosim.app.metrics import compute_metrics
+from orftpc_cosim.app.scenario import BUILTIN_PLANTS, Scenario, Variant
+from orftpc_cosim.blocks.controller import ORFTPCController, Passive, StateFeedbackLQR
+from orftpc_cosim.blocks.faults import FaultBlock
+from orftpc_cosim.blocks.roads import RoadBlock
 from orftpc_cosim.errors import OrftpcError, ScenarioError
-from orftpc_cosim.faults import FaultBlock
-from orftpc_cosim.lpv import QUARTER_CAR_SX, quarter_car_lpv
-from orftpc_cosim.metrics import compute_metrics
-from orftpc_cosim.quarter_car import STATE_NAMES
-from orftpc_cosim.roads import RoadBlock
-from orftpc_cosim.scenario import BUILTIN_PLANTS, Scenario, Variant
+from orftpc_cosim.model.lpv import QUARTER_CAR_SX, quarter_car_lpv
+from orftpc_cosim.model.quarter_car import STATE_NAMES
 
 
 def sensor_matrix(sensors: list[str]) -> np.ndarray:
