@@ -50,12 +50,14 @@ def per_sample(mpc, xs) -> dict:
 def main() -> None:
     scn = scenario("true_state", "dynamic_fault", "dynamic_fault_offline")
     off_settings = next(v.settings for v in scn.variants if v.name == "dynamic_fault_offline")
-    m = quarter_car_lpv(scn.model_parameters, scn.Ts)
     Sx = np.array(QUARTER_CAR_SX)
-    Q, R = np.diag(115.0 / Sx ** 2), np.array([[15.0 / 1500.0 ** 2]])
+    # the controller's own coordinates: the model normalized by Sx and umax
+    m = quarter_car_lpv(scn.model_parameters, scn.Ts).normalized(Sx, [1500.0], [1.0],
+                                                                  [1.0, 1.0])
+    Q, R = 115.0 * np.eye(4), np.array([[15.0]])
     verts = list(zip(m.A, m.B))
     runs = run_scenario(scn, None, SCENARIO.parent)
-    xs = runs.traces["true_state"][STATES].to_numpy()
+    xs = runs.traces["true_state"][STATES].to_numpy() / Sx
 
     print(f"{len(xs)} samples of the paper's scenario, Ts = {scn.Ts * 1e3:.0f} ms")
     print(f"{'lyapunov':<22}{'mode':<15}{'median ms':>10}{'p95 ms':>9}{'solver %':>10}"
@@ -64,13 +66,11 @@ def main() -> None:
     for lyap in ("parameter-dependent", "common"):
         for mode in ("online naive", "online fast", "offline"):
             if mode == "offline":
-                states = geometric_states(off_settings.offline_state,
+                states = geometric_states(np.asarray(off_settings.offline_state) / Sx,
                                           off_settings.offline_levels, off_settings.offline_ratio)
-                mpc = OfflineRobustMPC(verts, Q, R, 1500.0, states, lyapunov=lyap,
-                                       state_scale=Sx)
+                mpc = OfflineRobustMPC(verts, Q, R, 1.0, states, lyapunov=lyap)
             else:
-                mpc = RobustMPC(verts, Q, R, 1500.0, lyapunov=lyap, state_scale=Sx,
-                                fast=mode == "online fast")
+                mpc = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap, fast=mode == "online fast")
             r = per_sample(mpc, xs)
             med[(lyap, mode)] = r["median"]
             print(f"{lyap:<22}{mode:<15}{r['median']:10.4f}{r['p95']:9.4f}"

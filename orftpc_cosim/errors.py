@@ -25,3 +25,8 @@ class InfeasibleLMIError(OrftpcError, RuntimeError):
 
     The message names the LMI, the solver status and the likely cause.
     """
+
+
+class SettingError(OrftpcError, ValueError):
+    """A setting has a wrong value (not a wrong shape): a bound that is not positive, an
+    unknown option, a weight out of range. The message names the setting."""

@@ -6,7 +6,7 @@ import pytest
 from scipy.linalg import solve_discrete_are
 
 from orftpc_cosim.control.online import RobustMPC
-from orftpc_cosim.errors import DimensionError
+from orftpc_cosim.errors import DimensionError, SettingError
 
 
 def test_single_vertex_without_active_constraint_gives_the_lqr_gain():
@@ -145,18 +145,19 @@ def test_zero_state_is_skipped_and_keeps_the_last_gain():
     assert mpc.counts == {"optimal": 1, "skipped": 1, "inaccurate": 0, "failed": 0, "outside": 0}
 
 
-@pytest.mark.parametrize("args, match", [
-    (dict(vertices=[]), "vertices is empty"),
-    (dict(vertices=[(np.ones((2, 3)), np.ones((2, 1)))]), "not square"),
-    (dict(vertices=[(np.eye(2), np.ones((3, 1)))]), "wrong number of rows"),
-    (dict(umax=0.0), "umax must be > 0"),
-    (dict(Q=-np.eye(2)), "Q is not symmetric positive semidefinite"),
-    (dict(R=np.zeros((1, 1))), "R is not symmetric positive definite"),
-    (dict(lyapunov="magic"), "lyapunov 'magic' is unknown"),
-    (dict(strict=1.5), "strict"),
+@pytest.mark.parametrize("args, match, error", [
+    (dict(vertices=[]), "vertices is empty", DimensionError),
+    (dict(vertices=[(np.ones((2, 3)), np.ones((2, 1)))]), "not square", DimensionError),
+    (dict(vertices=[(np.eye(2), np.ones((3, 1)))]), "wrong number of rows", DimensionError),
+    (dict(umax=0.0), "umax must be > 0", SettingError),
+    (dict(Q=-np.eye(2)), "Q is not symmetric positive semidefinite", SettingError),
+    (dict(R=np.zeros((1, 1))), "R is not symmetric positive definite", SettingError),
+    (dict(lyapunov="magic"), "lyapunov 'magic' is unknown", SettingError),
+    (dict(strict=1.5), "strict", SettingError),
 ])
-def test_bad_input_names_the_argument(args, match):
+def test_bad_input_names_the_argument(args, match, error):
+    """Wrong shapes are DimensionErrors, wrong values SettingErrors (both ValueErrors)."""
     kw = dict(vertices=[(np.eye(2), np.ones((2, 1)))], Q=np.eye(2), R=np.eye(1), umax=1.0)
     kw.update(args)
-    with pytest.raises(DimensionError, match=match):
+    with pytest.raises(error, match=match):
         RobustMPC(**kw)

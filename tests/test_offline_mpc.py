@@ -7,7 +7,7 @@ from scipy.linalg import solve_discrete_are, sqrtm
 from orftpc_cosim.blocks.controller import ORFTPCSettings
 from orftpc_cosim.control.offline import OfflineRobustMPC, geometric_states
 from orftpc_cosim.control.online import RobustMPC
-from orftpc_cosim.errors import DimensionError, InfeasibleLMIError
+from orftpc_cosim.errors import DimensionError, InfeasibleLMIError, SettingError
 
 #: Kothare et al. (1996) example 1: A = [[1, 0.1], [0, 1 - 0.1 K]], K in [0.1, 10].
 VERTS = [(np.array([[1, 0.1], [0, 1 - 0.1 * k]]), np.array([[0.0], [0.0787]]))
@@ -130,7 +130,7 @@ def test_bad_states_name_the_argument(args, match):
     ((X1, 0, 0.5), "levels"), ((X1, 3, 1.0), "ratio"), ((np.zeros(2), 3, 0.5), "x1"),
 ])
 def test_geometric_states_bad_input(args, match):
-    with pytest.raises(DimensionError, match=match):
+    with pytest.raises(SettingError, match=match):
         geometric_states(*args)
 
 

@@ -1,8 +1,8 @@
 r"""Offline robust MPC (method.md 5.3): Wan & Kothare (2003), the real-time mode.
 
 Offline, for states ``x_1, ..., x_N`` of decreasing size, solve the LMIs of
-:mod:`orftpc_cosim.control.online` at ``x_i`` with the nesting constraints ``M_{r,i} \preceq M_{r,i-1}``
-and store the level sets and gains
+:mod:`orftpc_cosim.control.online` at ``x_i`` with the nesting constraints
+``M_{r,i} \preceq M_{r,i-1}`` and store the level sets and gains
 
 .. math::
 
@@ -10,7 +10,7 @@ and store the level sets and gains
     F_i = Y_i X_i^{-1},
 
 so that ``E_N ⊂ ... ⊂ E_1``, each ``E_i`` is invariant under ``F_i`` and ``|F_i x_n| <= 1`` on
-it (normalized coordinates ``x_n = Sx^-1 x``, ``u_n = u / umax``). Online, find the smallest
+it (in the coordinates of the vertices given, the input normalized by ``umax``). Online, find the smallest
 ``E_i`` that contains the state and apply ``F_i``. With a common Lyapunov matrix
 (``P_i = M_i^{-1}``), the gain is interpolated between levels where Wan & Kothare's condition
 
@@ -31,7 +31,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from orftpc_cosim.control.online import STATUS_CODES, LMISolution, MPCSolution, RobustMPC
-from orftpc_cosim.errors import DimensionError, InfeasibleLMIError
+from orftpc_cosim.errors import DimensionError, InfeasibleLMIError, SettingError
 
 
 def geometric_states(x1, levels: int, ratio: float) -> np.ndarray:
@@ -39,16 +39,16 @@ def geometric_states(x1, levels: int, ratio: float) -> np.ndarray:
 
     Raises
     ------
-    DimensionError
+    SettingError
         For ``levels < 1``, a ``ratio`` outside ``(0, 1)`` or a zero ``x1``.
     """
     x1 = np.asarray(x1, float).ravel()
     if levels < 1:
-        raise DimensionError(f"levels = {levels} must be >= 1")
+        raise SettingError(f"levels = {levels} must be >= 1")
     if not 0 < ratio < 1:
-        raise DimensionError(f"ratio = {ratio} must be in (0, 1)")
+        raise SettingError(f"ratio = {ratio} must be in (0, 1)")
     if not np.any(x1):
-        raise DimensionError("x1 is zero; the levels need a nonzero starting state")
+        raise SettingError("x1 is zero; the levels need a nonzero starting state")
     return np.array([x1 * ratio ** i for i in range(levels)])
 
 
@@ -57,13 +57,13 @@ class OfflineRobustMPC:
 
     Parameters
     ----------
-    vertices, Q, R, umax, lyapunov, disturbance_weight, state_scale, solver_options
+    vertices, Q, R, umax, lyapunov, disturbance_weight, solver_options
         As for :class:`~orftpc_cosim.mpc.RobustMPC`.
     strict : float
         Tightening of the LMIs (``RobustMPC``'s ``strict``); a level whose certificate check
         fails is designed again with 10 and then 100 times more.
     states : array_like, shape (N, nx)
-        States of decreasing size (original coordinates), e.g. :func:`geometric_states`.
+        States of decreasing size, e.g. :func:`geometric_states`.
         The LMIs must be feasible at ``states[0]``.
     interpolate : bool
         Interpolate the gain between levels where the condition holds (common Lyapunov only).
@@ -89,18 +89,17 @@ class OfflineRobustMPC:
     """
 
     def __init__(self, vertices: Sequence, Q, R, umax, states, lyapunov: str = "common",
-                 disturbance_weight: float | None = None, state_scale=None,
-                 interpolate: bool = True, strict: float = 1e-4,
-                 solver_options: dict | None = None):
+                 disturbance_weight: float | None = None, interpolate: bool = True,
+                 strict: float = 1e-4, solver_options: dict | None = None):
         t0 = time.perf_counter()
         self._lmi = RobustMPC(vertices, Q, R, umax, lyapunov=lyapunov,
-                              disturbance_weight=disturbance_weight, state_scale=state_scale,
-                              fast=False, solver_options=solver_options)
+                              disturbance_weight=disturbance_weight, fast=False,
+                              solver_options=solver_options)
         lmi = self._lmi
         states = np.atleast_2d(np.asarray(states, float))
         if states.ndim != 2 or states.shape[1] != lmi.nx or len(states) == 0:
             raise DimensionError(f"states must have shape (N, {lmi.nx}); got {states.shape}")
-        self.nx, self.nu, self.umax, self.Sx = lmi.nx, lmi.nu, lmi.umax, lmi.Sx
+        self.nx, self.nu, self.umax = lmi.nx, lmi.nu, lmi.umax
         self.strict = strict
         self.levels: list[LMISolution] = []
         self.truncated: str | None = None
@@ -145,10 +144,9 @@ class OfflineRobustMPC:
         return True
 
     def level_of(self, x) -> int:
-        """Index of the smallest level set containing ``x`` (original coordinates); ``-1``
-        when ``x`` lies outside the outermost one."""
-        xn = np.asarray(x, float).reshape(self.nx) / self.Sx
-        return self._level(xn)[0]
+        """Index of the smallest level set containing ``x``; ``-1`` when ``x`` lies outside
+        the outermost one."""
+        return self._level(np.asarray(x, float).reshape(self.nx))[0]
 
     def _level(self, xn: np.ndarray) -> tuple[int, np.ndarray]:
         v = np.einsum("i,lrij,j->lr", xn, self._P, xn).max(axis=1)
@@ -156,9 +154,8 @@ class OfflineRobustMPC:
         return (int(inside[-1]) if inside.size else -1), v
 
     def gain(self, x) -> tuple[np.ndarray, int]:
-        """Normalized gain ``F_n`` for state ``x`` (original coordinates) and its level."""
-        xn = np.asarray(x, float).reshape(self.nx) / self.Sx
-        i, v = self._level(xn)
+        """Gain ``F_n`` (to the normalized input) for state ``x`` and its level."""
+        i, v = self._level(np.asarray(x, float).reshape(self.nx))
         if i < 0:
             return self._F[0], i
         if i + 1 < len(self.levels) and self.interpolable[i]:
@@ -167,7 +164,7 @@ class OfflineRobustMPC:
         return self._F[i], i
 
     def solve(self, x) -> MPCSolution:
-        """The control at state ``x`` (original coordinates): same result type as
+        """The control at state ``x``: same result type as
         :meth:`RobustMPC.solve <orftpc_cosim.mpc.RobustMPC.solve>`.
 
         Status ``"optimal"`` inside the outermost level set, ``"outside"`` beyond it (the
@@ -176,7 +173,7 @@ class OfflineRobustMPC:
         t0 = time.perf_counter()
         Fn, i = self.gain(x)
         status = "optimal" if i >= 0 else "outside"
-        self.F = np.diag(self.umax) @ Fn @ np.diag(1.0 / self.Sx)
+        self.F = np.diag(self.umax) @ Fn
         self.gamma = self.levels[max(i, 0)].gamma
         self.counts[status] += 1
         u = np.clip(self.F @ np.asarray(x, float).reshape(self.nx), -self.umax, self.umax)

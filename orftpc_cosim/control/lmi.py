@@ -1,0 +1,124 @@
+r"""The LMIs of the online robust MPC (method.md 5.2), written once for cvxpy and for numpy.
+
+For a state ``x`` (the unit state ``d`` of the rescaled problem, see
+:meth:`~orftpc_cosim.control.online.RobustMPC.design`), with ``XX = X + X^T``:
+
+.. math::
+
+    \begin{bmatrix} 1 & d^T \\ d & M_r \end{bmatrix} \succeq 0, \quad
+    \begin{bmatrix} Z & Y \\ Y^T & XX - M_r \end{bmatrix} \succeq 0 \quad \forall r,
+
+.. math::
+
+    \begin{bmatrix}
+    XX - M_r & 0 & (A_r X + B_r Y)^T & (Q^{1/2} X)^T & (R^{1/2} Y)^T \\
+    * & \mu_d I & D_r^T & 0 & 0 \\
+    * & * & M_j & 0 & 0 \\
+    * & * & * & \gamma I & 0 \\
+    * & * & * & * & \gamma I
+    \end{bmatrix} \succeq 0 \quad \forall (r, j)
+
+(the ``mu_d`` row and column only with a disturbance weight; one ``j`` per ``r`` with a common
+Lyapunov matrix, where ``M_r = X``). :func:`mpc_lmis` builds them from cvxpy expressions (the
+problem) or from arrays (the certificate check), so the two cannot disagree.
+
+Notes
+-----
+Kothare, Balakrishnan, Morari (1996), Automatica 32(10), eqs. (9), (11), (17); Mao (2003) for
+the parameter-dependent ``M_r``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import cvxpy as cp
+import numpy as np
+
+#: The certificate passes when every LMI's smallest eigenvalue (relative to its largest entry,
+#: see :func:`certificate_margin`) is at least ``-CERTIFICATE_TOL``.
+CERTIFICATE_TOL = 1e-7
+
+
+def mpc_lmis(lib, d_col, g, X, XX, Y, M: Sequence, Z, A: Sequence, B: Sequence,
+             D: Sequence, Qh: np.ndarray, Rh: np.ndarray, mu_d: float | None, dscale,
+             common: bool) -> list:
+    r"""The LMI matrices of the module docstring, in the order: for every ``r`` the state and
+    the input LMI, then for every ``(r, j)`` the cost LMI.
+
+    Parameters
+    ----------
+    lib : module
+        ``cvxpy`` (then the arguments are expressions) or ``numpy`` (arrays).
+    d_col : expression or ndarray, shape (nx, 1)
+        The (unit) state as a column.
+    g : expression or float
+        ``gamma``.
+    X, XX, Y, Z : expressions or ndarrays
+        ``X`` (nx, nx), ``X + X^T``, ``Y`` (nu, nx), ``Z`` (nu, nu).
+    M : sequence of expressions or ndarrays, shape (nx, nx)
+        ``M_r`` per vertex (the same matrix repeated with a common Lyapunov matrix).
+    A, B, D : sequence of ndarray
+        Vertex matrices in the LMIs' coordinates; ``D`` empty without a disturbance row.
+    Qh, Rh : ndarray
+        ``Q^{1/2}``, ``R^{1/2}``.
+    mu_d : float or None
+        Disturbance weight.
+    dscale : expression or float
+        Factor on ``D_r`` (``1/s`` of the rescaling).
+    common : bool
+        One cost LMI per ``r`` (``M_j = X`` for every ``j``).
+
+    Returns
+    -------
+    list of (kind, matrix)
+        ``kind`` is ``"state"``, ``"input"`` or ``"cost"``; cost matrices are not yet
+        symmetrized (the caller uses ``0.5 (M + M^T)``).
+    """
+    block = cp.bmat if lib is cp else np.block
+    nx, nr = A[0].shape[0], len(A)
+    nq, nrr = Qh.shape[0], Rh.shape[0]
+    zeros = np.zeros
+    out = []
+    for r in range(nr):
+        out.append(("state", block([[np.ones((1, 1)), d_col.T], [d_col, M[r]]])))
+        out.append(("input", block([[Z, Y], [Y.T, XX - M[r]]])))
+    QX, RY = Qh @ X, Rh @ Y
+    gq, gr = g * np.eye(nq), g * np.eye(nrr)
+    for r in range(nr):
+        AXBY = A[r] @ X + B[r] @ Y
+        for j in range(nr):
+            if D:
+                nw = D[r].shape[1]
+                Dr = dscale * D[r]
+                rows = [
+                    [XX - M[r], zeros((nx, nw)), AXBY.T, QX.T, RY.T],
+                    [zeros((nw, nx)), mu_d * np.eye(nw), Dr.T, zeros((nw, nq)),
+                     zeros((nw, nrr))],
+                    [AXBY, Dr, M[j], zeros((nx, nq)), zeros((nx, nrr))],
+                    [QX, zeros((nq, nw)), zeros((nq, nx)), gq, zeros((nq, nrr))],
+                    [RY, zeros((nrr, nw)), zeros((nrr, nx)), zeros((nrr, nq)), gr]]
+            else:
+                rows = [
+                    [XX - M[r], AXBY.T, QX.T, RY.T],
+                    [AXBY, M[j], zeros((nx, nq)), zeros((nx, nrr))],
+                    [QX, zeros((nq, nx)), gq, zeros((nq, nrr))],
+                    [RY, zeros((nrr, nx)), zeros((nrr, nq)), gr]]
+            out.append(("cost", block(rows)))
+            if common:
+                break
+    return out
+
+
+def certificate_margin(d, g, X, Y, M: Sequence, Z, A, B, D, Qh, Rh, mu_d, ubound: float,
+                       dscale: float, common: bool) -> float:
+    """Smallest eigenvalue over every LMI of :func:`mpc_lmis` at a candidate solution, each
+    relative to its largest entry, and of ``ubound - Z_ii`` and ``gamma``; at least
+    ``-CERTIFICATE_TOL`` passes."""
+    worst = min((ubound - float(np.max(np.diag(Z)))) / max(1.0, ubound), g)
+    for _, m in mpc_lmis(np, d[:, None], g, X, X + X.T, Y, M, Z, A, B, D, Qh, Rh, mu_d,
+                         dscale, common):
+        m = 0.5 * (m + m.T)
+        worst = min(worst, float(np.min(np.linalg.eigvalsh(m)))
+                    / max(1.0, float(np.max(np.abs(m)))))
+    return worst
