@@ -3,15 +3,16 @@
 import numpy as np
 import pytest
 
-from orftpc_cosim.blocks.controller import ORFTPCSettings, design_observer
 from orftpc_cosim.errors import DimensionError, InfeasibleLMIError
-from orftpc_cosim.estimation.design import common_lyapunov_exists, observer_gains
-from orftpc_cosim.estimation.observers import (
-    DescriptorObserver,
-    DynamicFaultObserver,
-    VirtualObserver,
-    descriptor_matrices,
+from orftpc_cosim.estimation.descriptor import DescriptorObserver, descriptor_matrices
+from orftpc_cosim.estimation.design import (
+    ObserverWeights,
+    common_lyapunov_exists,
+    design_observer,
+    observer_gains,
 )
+from orftpc_cosim.estimation.dynamic_fault import DynamicFaultObserver, dynamic_fault_matrices
+from orftpc_cosim.estimation.virtual import VirtualObserver
 from orftpc_cosim.model.lpv import QUARTER_CAR_SX, LPVModel, quarter_car_lpv, stroke_weights, zoh
 from orftpc_cosim.model.quarter_car import QuarterCarParameters, continuous_matrices
 
@@ -59,12 +60,12 @@ def test_real_observer_reproduces_virtual_observer():
         real = DescriptorObserver(m, L, preview=preview)
         y = RNG.standard_normal((101, 2))
         virt = VirtualObserver(m, L, preview=preview, eta0=real.V + real.dm["T2"] @ y[0])
+        u = w = None
         for k in range(100):
-            u, w, rho = RNG.standard_normal(1), RNG.standard_normal(1), RNG.dirichlet([1, 1])
-            x_hat, f_hat = real.estimate(y[k])
-            np.testing.assert_allclose(np.r_[x_hat, f_hat], virt.eta, atol=1e-10)
-            real.update(u, y[k], w, rho)
-            virt.step(u, y[k], y[k + 1], w, rho)
+            est = real.make_step(y[k], u, w)
+            np.testing.assert_allclose(np.r_[est.x, est.f], virt.eta, atol=1e-10)
+            u, w = RNG.standard_normal(1), RNG.standard_normal(1)
+            virt.advance(u, y[k], y[k + 1], w, est.rho)
 
 
 def test_descriptor_error_is_block_triangular_with_open_loop_state_error():
@@ -102,11 +103,9 @@ def _check_certificate(design, A, C, B, Cz, Dv, lam):
 
 def test_dynamic_fault_observer_gains_are_certified():
     m = normalized_model()
-    s = ORFTPCSettings(fault_increment=[10.0, 0.001], noise_weight=0.1, decay=1.0)
-    d = design_observer(m, s)
+    d = design_observer(m, "dynamic-fault", ObserverWeights(fault_increment=[10.0, 0.001],
+                                                            noise=0.1, decay=1.0))
     assert d.margin > 0 and np.isfinite(d.gamma)
-    from orftpc_cosim.estimation.observers import dynamic_fault_matrices
-
     aug = dynamic_fault_matrices(m)
     W = np.diag([1.0, 10.0, 0.001])
     B = [np.hstack([dd @ W, np.zeros((6, 2))]) for dd in aug["D"]]
@@ -130,26 +129,24 @@ def test_descriptor_lmi_infeasible_when_open_loop_not_stable():
     m = LPVModel(A=A, B=[np.ones((2, 1))], D=[np.ones((2, 1))], C=np.array([[0.0, 1.0]]),
                  Ts=0.01, weights=lambda x: np.array([1.0]))
     with pytest.raises(InfeasibleLMIError, match="descriptor observer LMI.*not quadratically"):
-        design_observer(m, ORFTPCSettings(observer="descriptor"))
+        design_observer(m, "descriptor", ObserverWeights())
     assert common_lyapunov_exists(normalized_model().A)
 
 
 def test_dynamic_fault_observer_tracks_state_and_fault_with_unknown_input():
     """Linear model, fault random walk, unknown road: estimates converge (LMI-designed gains)."""
     m = normalized_model()
-    d = design_observer(m, ORFTPCSettings(fault_increment=[10.0, 0.001]))
+    d = design_observer(m, "dynamic-fault", ObserverWeights(fault_increment=[10.0, 0.001]))
     obs = DynamicFaultObserver(m, d.L)
     x, f = np.zeros(4), np.array([0.0, 0.0])
-    errs = []
+    errs, u = [], None
     for k in range(600):
         f = f + (np.array([0.05, 0.0]) if k == 100 else 0.0)
         y = m.C @ x + f
-        xh, fh = obs.estimate(y)
-        errs.append(np.linalg.norm(np.r_[xh - x, fh - f]))
-        rho = m.weights(xh)
+        est = obs.make_step(y, u)
+        errs.append(np.linalg.norm(np.r_[est.x - x, est.f - f]))
         u = np.array([0.1 * np.sin(0.05 * k)])
-        obs.update(u, y, np.zeros(1), rho)
-        A, B, _ = m.at(rho)  # the plant follows the same scheduling: the model is exact
+        A, B, _ = m.at(est.rho)  # the plant follows the same scheduling: the model is exact
         x = A @ x + B @ u
     assert errs[99] < 1e-9 and errs[-1] < 1e-3 * max(errs)
 

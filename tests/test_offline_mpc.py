@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are, sqrtm
 
-from orftpc_cosim.blocks.controller import ORFTPCSettings
+from orftpc_cosim.blocks.settings import ORFTPCSettings
 from orftpc_cosim.control.offline import OfflineRobustMPC, geometric_states
 from orftpc_cosim.control.online import RobustMPC
 from orftpc_cosim.errors import DimensionError, InfeasibleLMIError, SettingError

@@ -15,9 +15,9 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from orftpc_cosim.blocks.controller import ORFTPCSettings
 from orftpc_cosim.blocks.faults import Fault
 from orftpc_cosim.blocks.roads import ISO8608, Bump, PaperFormula, Sine
+from orftpc_cosim.blocks.settings import ORFTPCSettings
 from orftpc_cosim.errors import ScenarioError
 from orftpc_cosim.model.quarter_car import STATE_NAMES, QuarterCarParameters
 

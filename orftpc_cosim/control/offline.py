@@ -10,7 +10,8 @@ Offline, for states ``x_1, ..., x_N`` of decreasing size, solve the LMIs of
     F_i = Y_i X_i^{-1},
 
 so that ``E_N ⊂ ... ⊂ E_1``, each ``E_i`` is invariant under ``F_i`` and ``|F_i x_n| <= 1`` on
-it (in the coordinates of the vertices given, the input normalized by ``umax``). Online, find the smallest
+it (in the coordinates of the vertices given, the input normalized by ``umax``). Online, find
+the smallest
 ``E_i`` that contains the state and apply ``F_i``. With a common Lyapunov matrix
 (``P_i = M_i^{-1}``), the gain is interpolated between levels where Wan & Kothare's condition
 

@@ -1,4 +1,5 @@
-r"""LMI synthesis of observer gains (method.md 5.1) with cvxpy and Clarabel.
+r"""LMI synthesis of observer gains (method.md 5.1) with cvxpy and Clarabel, and the design of
+each observer's gains from its weights (:func:`design_observer`).
 
 Discrete bounded-real lemma with a common slack ``G``, for the error system
 
@@ -34,8 +35,10 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
-from orftpc_cosim.errors import DimensionError, InfeasibleLMIError
-from orftpc_cosim.model.lpv import as_matrix
+from orftpc_cosim.errors import DimensionError, InfeasibleLMIError, SettingError
+from orftpc_cosim.estimation.descriptor import descriptor_matrices
+from orftpc_cosim.estimation.dynamic_fault import dynamic_fault_matrices
+from orftpc_cosim.model.lpv import LPVModel, as_matrix
 
 
 @dataclass
@@ -179,3 +182,81 @@ def common_lyapunov_exists(A: Sequence, eps: float = 1e-7) -> bool:
     prob = cp.Problem(cp.Minimize(0), cons)
     prob.solve(solver=cp.CLARABEL)
     return prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+
+
+@dataclass
+class ObserverWeights:
+    """The weights of the observer LMI (normalized units), exposed as settings because the
+    certificates do not cover the interconnection with the nonlinear plant (method.md 4.4).
+
+    Attributes
+    ----------
+    road : float
+        Weight on the road velocity ``w``.
+    fault_increment : float or list of float
+        Weight on the fault increment ``d_f``, one for all sensors or one per sensor: how
+        fast a sensor's fault may move.
+    noise : float
+        Weight on sensor noise.
+    decay : float
+        Decay-rate bound ``lambda`` in ``(0, 1]``.
+    fault_error : float
+        Weight of the fault-estimate error in the performance output (0: state error only).
+    """
+
+    road: float = 1.0
+    fault_increment: float | list = 1.0
+    noise: float = 0.1
+    decay: float = 1.0
+    fault_error: float = 0.0
+
+
+def design_observer(model: LPVModel, observer: str, weights: ObserverWeights) -> ObserverDesign:
+    """Observer gains by the LMI of the module docstring, for ``observer`` ``"descriptor"``
+    (method.md 4.2) or ``"dynamic-fault"`` (4.4), on the (normalized) model.
+
+    Parameters
+    ----------
+    model : LPVModel
+        The plant model, its ``C`` the sensors.
+    observer : {"descriptor", "dynamic-fault"}
+        Which observer the gains are for.
+    weights : ObserverWeights
+        Disturbance and performance weights.
+
+    Raises
+    ------
+    SettingError
+        For a ``fault_increment`` list of the wrong length.
+    InfeasibleLMIError
+        With the likely cause (for the descriptor observer: an open-loop polytope that is not
+        quadratically stable, method.md 4.2).
+    """
+    nx, ny = model.nx, model.ny
+    Cz_state = np.hstack([np.eye(nx), np.zeros((nx, ny))])
+    Cz_fault = weights.fault_error * np.hstack([np.zeros((ny, nx)), np.eye(ny)])
+    Cz = np.vstack([Cz_state, Cz_fault]) if weights.fault_error > 0 else Cz_state
+    if observer == "descriptor":
+        dm = descriptor_matrices(model.C)
+        Ab = [dm["T1"] @ np.hstack([a, np.zeros((nx, ny))]) for a in model.A]
+        Bd = [weights.road * dm["T1"] @ d for d in model.D]
+        stable = common_lyapunov_exists(model.A)
+        hint = ("" if stable else "Likely cause: the open-loop polytope is not quadratically "
+                "stable, and the descriptor observer's state error evolves with the open-loop A "
+                "(method.md 4.2); lower Ns or beta.")
+        return observer_gains(Ab, dm["E2"], Bd, Cz, decay=1.0, name="descriptor observer",
+                              hint=hint)
+    aug = dynamic_fault_matrices(model)
+    nw = model.D[0].shape[1]
+    inc = np.atleast_1d(np.asarray(weights.fault_increment, float))
+    if inc.size not in (1, ny):
+        raise SettingError(f"controller fault_increment has {inc.size} entries for {ny} "
+                           f"sensors; expected one or {ny}")
+    inc = np.broadcast_to(inc, (ny,))
+    W = np.diag([weights.road] * nw + list(inc))
+    Bd = [np.hstack([d @ W, np.zeros((nx + ny, ny))]) for d in aug["D"]]
+    Dv = np.hstack([np.zeros((ny, nw + ny)), weights.noise * np.eye(ny)])
+    return observer_gains(aug["A"], aug["C"], Bd, Cz, Dv=Dv, decay=weights.decay,
+                          name="dynamic-fault observer",
+                          hint="Likely cause: weights or decay rate too demanding; try a "
+                               "larger decay (closer to 1) or smaller fault_increment.")

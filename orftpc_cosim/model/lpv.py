@@ -50,6 +50,19 @@ def as_matrix(name: str, value, rows: int | None = None, cols: int | None = None
     return m
 
 
+def scheduled(rho: Sequence[float], matrices: Sequence[np.ndarray]) -> np.ndarray:
+    r"""The scheduled matrix :math:`\sum_r \rho_r M_r` (the paper's eqs. 39-40).
+
+    Parameters
+    ----------
+    rho : sequence of float
+        Weights, one per vertex.
+    matrices : sequence of ndarray
+        ``M_r``, one per vertex.
+    """
+    return sum(r * m for r, m in zip(rho, matrices))
+
+
 def zoh(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     r"""Zero-order-hold discretization ``(Ad, Bd)`` of ``x' = A x + B v`` at period ``Ts``.
 
@@ -134,7 +147,7 @@ class LPVModel:
     def at(self, rho: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(A(rho), B(rho), D(rho)) = sum_r rho_r (A_r, B_r, D_r)``."""
         rho = np.asarray(rho, dtype=float)
-        return tuple(sum(r * m for r, m in zip(rho, mats)) for mats in (self.A, self.B, self.D))
+        return tuple(scheduled(rho, mats) for mats in (self.A, self.B, self.D))
 
     def normalized(self, Sx, Su, Sw, Sy) -> LPVModel:
         """The model in normalized coordinates (module docstring); ``weights`` then takes a

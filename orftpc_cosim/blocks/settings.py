@@ -1,0 +1,122 @@
+"""Settings of the ORFTPC controller (method.md sections 4-5), validated as a whole.
+
+They live beside the controller block that consumes them; the scenario (``app``) fills them
+from a file, and nothing here depends on the app.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from orftpc_cosim.control.online import LYAPUNOV
+from orftpc_cosim.estimation.design import ObserverWeights
+from orftpc_cosim.model.lpv import QUARTER_CAR_SX
+
+OBSERVERS = ("descriptor", "dynamic-fault", "true-state")
+MPC_MODES = ("online", "offline")
+#: The largest weight a setting takes: beyond it the normalized LMIs cannot be posed.
+LARGEST = 1e12
+
+
+@dataclass
+class ORFTPCSettings:
+    """Settings of the ORFTPC controller (method.md sections 4-5)."""
+
+    observer: str = "dynamic-fault"
+    """``"descriptor"`` (eq. 9), ``"dynamic-fault"`` (4.4) or ``"true-state"`` (reference)."""
+    preview: bool = False
+    """Whether the road velocity ``w`` is known to the observer (4.3)."""
+    Q: float = 115.0
+    """State weight ``Q = Q I`` in normalized units."""
+    R: float = 15.0
+    """Input weight ``R = R I`` in normalized units."""
+    umax: float = 1500.0
+    """Actuator limit [N]."""
+    lyapunov: str = "parameter-dependent"
+    """``"parameter-dependent"`` (Mao 2003) or ``"common"`` (Kothare 1996)."""
+    disturbance_weight: float | None = None
+    """``mu_d`` of the MPC disturbance row; ``None`` leaves it out."""
+    beta: float = 0.2
+    """Stroke bound of the LPV polytope [m]."""
+    road_weight: float = 1.0
+    """Observer weight on the road velocity (normalized)."""
+    fault_increment: float | list[float] = 1.0
+    """Observer weight on the fault increment ``d_f`` (normalized), one for all sensors or one
+    per sensor."""
+    noise_weight: float = 0.1
+    """Observer weight on sensor noise (normalized)."""
+    decay: float = 1.0
+    """Decay-rate bound ``lambda`` of the observer LMI."""
+    fault_error_weight: float = 0.0
+    """Weight of the fault-estimate error in the observer's performance output."""
+    state_scale: list[float] = field(default_factory=lambda: list(QUARTER_CAR_SX))
+    """Normalization ``Sx`` of the state."""
+    fast: bool = True
+    """Use the compiled fast path of :class:`~orftpc_cosim.control.online.RobustMPC`."""
+    mpc: str = "online"
+    """``"online"`` (method.md 5.2, one LMI solve per sample) or ``"offline"`` (5.3, Wan &
+    Kothare's nested ellipsoids: the real-time mode)."""
+    offline_state: list[float] | None = None
+    """Outermost state of the offline levels [SI units]; required with ``mpc = "offline"``."""
+    offline_levels: int = 20
+    """Number of offline levels."""
+    offline_ratio: float = 0.8
+    """Size ratio of consecutive offline levels, in ``(0, 1)``."""
+
+    def observer_weights(self) -> ObserverWeights:
+        """The observer LMI's weights (:func:`~orftpc_cosim.estimation.design.design_observer`)."""
+        return ObserverWeights(road=self.road_weight, fault_increment=self.fault_increment,
+                               noise=self.noise_weight, decay=self.decay,
+                               fault_error=self.fault_error_weight)
+
+    def problems(self) -> list[str]:
+        """Every invalid setting, each naming the key, what is expected and what was given."""
+        out = []
+
+        def need(name: str, ok: bool, expected: str) -> None:
+            if not ok:
+                out.append(f"controller {name} = {getattr(self, name)!r} is invalid; "
+                           f"expected {expected}")
+
+        def positive(x) -> bool:
+            return _finite(x) and 0 < x <= LARGEST
+
+        if self.observer not in OBSERVERS:
+            out.append(f"controller observer {self.observer!r} is unknown; expected one of "
+                       f"{list(OBSERVERS)}")
+        for name in ("Q", "R", "umax", "beta", "road_weight"):
+            need(name, positive(getattr(self, name)), f"a number in (0, {LARGEST:g}]")
+        need("noise_weight", positive(self.noise_weight), f"a number in (0, {LARGEST:g}]")
+        need("fault_error_weight", _finite(self.fault_error_weight)
+             and 0 <= self.fault_error_weight <= LARGEST, f"a number in [0, {LARGEST:g}]")
+        inc = self.fault_increment if isinstance(self.fault_increment, list) \
+            else [self.fault_increment]
+        need("fault_increment", bool(inc) and all(positive(v) for v in inc),
+             f"a number in (0, {LARGEST:g}] or a list of them, one per sensor")
+        need("decay", _finite(self.decay) and 0 < self.decay <= 1, "a number in (0, 1]")
+        if self.lyapunov not in LYAPUNOV:
+            out.append(f"controller lyapunov {self.lyapunov!r} is unknown; expected one of "
+                       f"{list(LYAPUNOV)}")
+        need("disturbance_weight", self.disturbance_weight is None
+             or positive(self.disturbance_weight), f"a number in (0, {LARGEST:g}] or absent")
+        need("state_scale", isinstance(self.state_scale, list) and len(self.state_scale) == 4
+             and all(positive(v) for v in self.state_scale), "4 numbers > 0 (one per state)")
+        if self.mpc not in MPC_MODES:
+            out.append(f"controller mpc {self.mpc!r} is unknown; expected one of "
+                       f"{list(MPC_MODES)}")
+        if self.mpc == "offline" or self.offline_state is not None:
+            need("offline_state", isinstance(self.offline_state, list)
+                 and len(self.offline_state) == 4 and all(_finite(v) for v in self.offline_state)
+                 and any(v != 0 for v in self.offline_state),
+                 "4 finite numbers, not all zero (required with mpc = 'offline')")
+        need("offline_levels", isinstance(self.offline_levels, int)
+             and not isinstance(self.offline_levels, bool) and 1 <= self.offline_levels <= 1000,
+             "an integer in [1, 1000]")
+        need("offline_ratio", _finite(self.offline_ratio) and 0 < self.offline_ratio < 1,
+             "a number in (0, 1)")
+        return out
+
+
+def _finite(x) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
