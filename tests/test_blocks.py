@@ -6,7 +6,16 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from orftpc_cosim.blocks.faults import Fault, FaultBlock
+from orftpc_cosim.blocks.faults import (
+    Bias,
+    Drift,
+    Dropout,
+    FaultBlock,
+    Gain,
+    Noise,
+    Sinusoid,
+    Stuck,
+)
 from orftpc_cosim.blocks.roads import ISO8608, Bump, PaperFormula, RoadBlock
 
 
@@ -20,13 +29,13 @@ def out_at(block, t, y):
 def test_each_fault_kind_equals_its_formula(t):
     y = [0.02, -0.3]
     cases = [
-        (Fault("bias", 1, start=1.0, value=0.1), lambda: y[0] + 0.1),
-        (Fault("drift", 1, start=1.0, rate=0.05), lambda: y[0] + 0.05 * (t - 1.0)),
-        (Fault("sinusoid", 1, start=1.0, amplitude=0.35, omega=0.5, offset=0.4),
+        (Bias(1, start=1.0, value=0.1), lambda: y[0] + 0.1),
+        (Drift(1, start=1.0, rate=0.05), lambda: y[0] + 0.05 * (t - 1.0)),
+        (Sinusoid(1, start=1.0, amplitude=0.35, omega=0.5, offset=0.4),
          lambda: y[0] + 0.35 * (math.cos(0.5 * t) + 0.4)),
-        (Fault("gain", 1, start=1.0, factor=0.5), lambda: 0.5 * y[0]),
-        (Fault("stuck", 1, start=1.0, value=0.07), lambda: 0.07),
-        (Fault("dropout", 1, start=1.0, period=1.0, duration=0.5),
+        (Gain(1, start=1.0, factor=0.5), lambda: 0.5 * y[0]),
+        (Stuck(1, start=1.0, value=0.07), lambda: 0.07),
+        (Dropout(1, start=1.0, period=1.0, duration=0.5),
          lambda: 0.0 if math.fmod(t - 1.0, 1.0) < 0.5 else y[0]),
     ]
     for fault, formula in cases:
@@ -38,14 +47,14 @@ def test_each_fault_kind_equals_its_formula(t):
 
 
 def test_faults_compose_in_order_and_respect_windows():
-    b = FaultBlock("f", 1, [Fault("gain", 1, factor=2.0), Fault("bias", 1, value=1.0, stop=2.0)])
+    b = FaultBlock("f", 1, [Gain(1, factor=2.0), Bias(1, value=1.0, stop=2.0)])
     assert out_at(b, 1.0, [3.0])["y_f[1]"] == 7.0
     assert out_at(b, 2.0, [3.0])["y_f[1]"] == 6.0
 
 
 def test_noise_is_seeded_and_drawn_once_per_time():
     def series(seed):
-        b = FaultBlock("f", 1, [Fault("noise", 1, std=0.1, seed=seed)])
+        b = FaultBlock("f", 1, [Noise(1, std=0.1, seed=seed)])
         vals = []
         for k in range(200):
             vals.append(out_at(b, k * 0.01, [0.0])["y_f[1]"])
@@ -59,15 +68,15 @@ def test_noise_is_seeded_and_drawn_once_per_time():
 
 
 def test_stuck_without_value_holds_the_value_at_start():
-    b = FaultBlock("f", 1, [Fault("stuck", 1, start=1.0)])
+    b = FaultBlock("f", 1, [Stuck(1, start=1.0)])
     assert out_at(b, 0.5, [1.0])["y_f[1]"] == 1.0
     assert out_at(b, 1.0, [2.0])["y_f[1]"] == 2.0
     assert out_at(b, 1.5, [5.0])["y_f[1]"] == 2.0
 
 
 def test_bad_faults_are_listed():
-    with pytest.raises(ValueError, match="sensor 3 is out of range.*unknown"):
-        FaultBlock("f", 2, [Fault("bias", 3, value=1.0), Fault("oops", 1)])
+    with pytest.raises(ValueError, match="sensor 3 is out of range.*needs a 'value'"):
+        FaultBlock("f", 2, [Bias(3, value=1.0), Bias(1)])
 
 
 def test_bump_formula_and_step_average_velocity():

@@ -54,7 +54,7 @@ def build_system(scn: Scenario, v: Variant, base: Path) -> System:
     fmu = cached_fmu(plant_ref) if plant_ref in BUILTIN_PLANTS else plant_ref
     plant = load_fmu("plant", fmu, scn.parameters)
     road = RoadBlock("road", scn.road, scn.Ts)
-    fault = FaultBlock("fault", len(v.sensors), [_fresh(f) for f in scn.faults])
+    fault = FaultBlock("fault", len(v.sensors), scn.faults)
     ctrl = build_controller(scn, v)
     P = scn.ports
     conns = [("road.w", f"plant.{P['w']}"), ("controller.u", f"plant.{P['u']}"),
@@ -66,13 +66,6 @@ def build_system(scn: Scenario, v: Variant, base: Path) -> System:
     if "w" in ctrl.inputs:
         conns.append(("road.w", "controller.w"))
     return System([road, plant, fault, ctrl], conns)
-
-
-def _fresh(f):
-    """A copy of a fault with its internal state (held value, noise generator) reset."""
-    from dataclasses import replace
-
-    return replace(f, _held=None, _rng=None, _draw=None)
 
 
 @dataclass

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from orftpc_cosim.blocks.faults import Fault
+from orftpc_cosim.blocks.faults import FAULT_KINDS, Fault, fault_fields
 from orftpc_cosim.blocks.roads import ISO8608, Bump, PaperFormula, Sine
 from orftpc_cosim.blocks.settings import ORFTPCSettings
 from orftpc_cosim.errors import ScenarioError
@@ -37,7 +37,6 @@ _ROADS = {
     "iso8608": (ISO8608, {"road_class": str, "speed_kmh": float, "seed": int,
                           "n_waves": int}),
 }
-_FAULT_FIELDS = {f.name: f.type for f in fields(Fault) if not f.name.startswith("_")}
 _TYPES = {"float": float, "int": int, "str": str, "bool": bool, "float | None": float,
           "int | None": int}
 
@@ -183,12 +182,16 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
         if not isinstance(f, dict):
             p.append(f"{where} must be a table")
             continue
-        kw = _check(f, {k: _TYPES.get(str(t), float) for k, t in _FAULT_FIELDS.items()},
-                    where, p)
-        if "kind" not in kw:
-            p.append(f"{where} has no 'kind'")
+        kind = f.get("kind")
+        if kind is None:
+            p.append(f"{where} has no 'kind'; expected one of {sorted(FAULT_KINDS)}")
             continue
-        fault = Fault(**kw)
+        if not isinstance(kind, str) or kind not in FAULT_KINDS:
+            p.append(f"{where}.kind {kind!r} is unknown; expected one of {sorted(FAULT_KINDS)}")
+            continue
+        schema = {k: _TYPES.get(t, float) for k, t in fault_fields(kind).items()}
+        kw = _check({k: v for k, v in f.items() if k != "kind"}, schema, f"{where} ({kind})", p)
+        fault = FAULT_KINDS[kind](**kw)
         p += [f"{where}: {m}" for m in fault.problems(len(sensors))]
         faults.append(fault)
     defaults = _check(top.get("controller", {}), _SETTINGS_SCHEMA, "controller", p)

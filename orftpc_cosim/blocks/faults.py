@@ -21,9 +21,12 @@ kind           output on the faulty sensor while active
 
 from __future__ import annotations
 
+import copy
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from typing import ClassVar
 
 import numpy as np
 
@@ -31,78 +34,179 @@ from master import PythonSlave
 
 
 @dataclass
-class Fault:
-    """A fault on one sensor (1-based index) inside ``[start, stop)``; see the module table."""
+class Fault(ABC):
+    """A fault on one sensor (1-based index) inside ``[start, stop)``; one subclass per kind
+    (module table), each with the fields of its kind only.
 
-    kind: str
+    Attributes
+    ----------
+    sensor : int
+        The faulty sensor, 1-based.
+    start, stop : float
+        The window ``[start, stop)`` [s].
+    """
+
+    kind: ClassVar[str] = ""
     sensor: int = 1
     start: float = 0.0
     stop: float = math.inf
-    value: float | None = None
-    rate: float = 0.0
-    amplitude: float = 0.0
-    omega: float = 0.0
-    offset: float = 0.0
-    phase: float = 0.0
-    factor: float = 1.0
-    std: float = 0.0
-    seed: int = 0
-    period: float = 1.0
-    duration: float = 0.0
-    _held: float | None = field(default=None, repr=False)
-    _rng: np.random.Generator | None = field(default=None, repr=False)
-    _draw: tuple[float, float] | None = field(default=None, repr=False)
-
-    KINDS = ("bias", "drift", "sinusoid", "gain", "stuck", "noise", "dropout")
 
     def problems(self, n_sensors: int) -> list[str]:
         """Every problem of this fault for a block with ``n_sensors`` sensors."""
         out = []
-        if self.kind not in self.KINDS:
-            out.append(f"fault kind {self.kind!r} is unknown; expected one of {list(self.KINDS)}")
         if not 1 <= self.sensor <= n_sensors:
             out.append(f"fault {self.kind!r} sensor {self.sensor} is out of range; expected 1.."
                        f"{n_sensors}")
         if not self.stop > self.start:
             out.append(f"fault {self.kind!r} window [{self.start}, {self.stop}) is empty")
-        if self.kind == "bias" and self.value is None:
-            out.append("fault 'bias' needs a 'value'")
-        if self.kind == "noise" and self.std < 0:
-            out.append(f"fault 'noise' std {self.std} is negative")
-        if self.kind == "dropout" and not (self.period > 0 and 0 < self.duration <= self.period):
-            out.append(f"fault 'dropout' needs 0 < duration <= period; got duration "
-                       f"{self.duration}, period {self.period}")
-        return out
+        return out + self._problems()
+
+    def _problems(self) -> list[str]:
+        return []
 
     def active(self, t: float) -> bool:
         """Whether ``t`` is inside the fault's window."""
         return self.start <= t < self.stop
 
+    def reset(self) -> None:  # noqa: B027 - most kinds hold nothing between runs
+        """Forget what a run held (a stuck value, a noise generator): the next run starts
+        fresh."""
+
+    @abstractmethod
     def apply(self, y: float, t: float) -> float:
         """The faulty value of ``y`` at time ``t`` (the fault is active)."""
-        k = self.kind
-        if k == "bias":
-            return y + self.value
-        if k == "drift":
-            return y + self.rate * (t - self.start)
-        if k == "sinusoid":
-            return y + self.amplitude * (math.cos(self.omega * t + self.phase) + self.offset)
-        if k == "gain":
-            return self.factor * y
-        if k == "stuck":
-            if self._held is None:
-                self._held = y if self.value is None else self.value
-            return self._held
-        if k == "noise":
-            if self._draw is None or self._draw[0] != t:
-                if self._rng is None:
-                    self._rng = np.random.default_rng(self.seed)
-                self._draw = (t, float(self._rng.standard_normal()))
-            return y + self.std * self._draw[1]
-        # dropout
+
+
+@dataclass
+class Bias(Fault):
+    """``y + value``."""
+
+    kind: ClassVar[str] = "bias"
+    value: float | None = None
+
+    def _problems(self) -> list[str]:
+        return [] if self.value is not None else ["fault 'bias' needs a 'value'"]
+
+    def apply(self, y: float, t: float) -> float:
+        """``y + value``."""
+        return y + self.value
+
+
+@dataclass
+class Drift(Fault):
+    """``y + rate (t - start)``."""
+
+    kind: ClassVar[str] = "drift"
+    rate: float = 0.0
+
+    def apply(self, y: float, t: float) -> float:
+        """``y + rate (t - start)``."""
+        return y + self.rate * (t - self.start)
+
+
+@dataclass
+class Sinusoid(Fault):
+    """``y + amplitude (cos(omega t + phase) + offset)``, ``t`` the absolute time."""
+
+    kind: ClassVar[str] = "sinusoid"
+    amplitude: float = 0.0
+    omega: float = 0.0
+    offset: float = 0.0
+    phase: float = 0.0
+
+    def apply(self, y: float, t: float) -> float:
+        """``y + amplitude (cos(omega t + phase) + offset)``."""
+        return y + self.amplitude * (math.cos(self.omega * t + self.phase) + self.offset)
+
+
+@dataclass
+class Gain(Fault):
+    """``factor y``."""
+
+    kind: ClassVar[str] = "gain"
+    factor: float = 1.0
+
+    def apply(self, y: float, t: float) -> float:
+        """``factor y``."""
+        return self.factor * y
+
+
+@dataclass
+class Stuck(Fault):
+    """The value at ``start`` (or ``value`` when given), held."""
+
+    kind: ClassVar[str] = "stuck"
+    value: float | None = None
+    _held: float | None = field(default=None, repr=False)
+
+    def reset(self) -> None:
+        """Forget the held value."""
+        self._held = None
+
+    def apply(self, y: float, t: float) -> float:
+        """The held value."""
+        if self._held is None:
+            self._held = y if self.value is None else self.value
+        return self._held
+
+
+@dataclass
+class Noise(Fault):
+    """``y + std n_k``, ``n_k`` standard normal from a generator seeded with ``seed``, one
+    draw per communication point."""
+
+    kind: ClassVar[str] = "noise"
+    std: float = 0.0
+    seed: int = 0
+    _rng: np.random.Generator | None = field(default=None, repr=False)
+    _draw: tuple[float, float] | None = field(default=None, repr=False)
+
+    def _problems(self) -> list[str]:
+        return [f"fault 'noise' std {self.std} is negative"] if self.std < 0 else []
+
+    def reset(self) -> None:
+        """A new generator from the seed at the next draw."""
+        self._rng = self._draw = None
+
+    def apply(self, y: float, t: float) -> float:
+        """``y + std n_k`` (the same draw for the same ``t``)."""
+        if self._draw is None or self._draw[0] != t:
+            if self._rng is None:
+                self._rng = np.random.default_rng(self.seed)
+            self._draw = (t, float(self._rng.standard_normal()))
+        return y + self.std * self._draw[1]
+
+
+@dataclass
+class Dropout(Fault):
+    """``value`` (default 0) during the first ``duration`` seconds of every ``period``."""
+
+    kind: ClassVar[str] = "dropout"
+    period: float = 1.0
+    duration: float = 0.0
+    value: float | None = None
+
+    def _problems(self) -> list[str]:
+        if self.period > 0 and 0 < self.duration <= self.period:
+            return []
+        return [f"fault 'dropout' needs 0 < duration <= period; got duration {self.duration}, "
+                f"period {self.period}"]
+
+    def apply(self, y: float, t: float) -> float:
+        """``value`` while lost, else ``y``."""
         phase = math.fmod(t - self.start, self.period)
         lost = phase < self.duration - 1e-12
         return (0.0 if self.value is None else self.value) if lost else y
+
+
+#: The fault classes by kind.
+FAULT_KINDS: dict[str, type[Fault]] = {c.kind: c for c in (Bias, Drift, Sinusoid, Gain, Stuck,
+                                                            Noise, Dropout)}
+
+
+def fault_fields(kind: str) -> dict[str, str]:
+    """The settable fields of a fault kind and their types, as written in the dataclass."""
+    return {f.name: str(f.type) for f in fields(FAULT_KINDS[kind]) if not f.name.startswith("_")}
 
 
 class FaultBlock(PythonSlave):
@@ -118,7 +222,7 @@ class FaultBlock(PythonSlave):
     n_sensors : int
         Number of sensor signals.
     faults : sequence of Fault
-        Applied in order.
+        Applied in order; the block keeps copies, reset at every ``setup``.
 
     Raises
     ------
@@ -136,12 +240,14 @@ class FaultBlock(PythonSlave):
         if problems:
             raise ValueError("; ".join(problems))
         self.n = n_sensors
-        self.faults = list(faults)
+        self.faults = [copy.copy(f) for f in faults]
         self.time = 0.0
 
     def setup(self, t0: float) -> None:
-        """Start the clock at ``t0``."""
+        """Start the clock at ``t0`` and reset every fault."""
         self.time = t0
+        for f in self.faults:
+            f.reset()
 
     def faulty(self, y_true: Sequence[float], t: float) -> list[float]:
         """``y_f`` at time ``t`` for the true sensor values ``y_true``."""
