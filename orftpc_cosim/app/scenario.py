@@ -13,10 +13,9 @@ import re
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
 
 from orftpc_cosim.blocks.faults import FAULT_KINDS, Fault, fault_fields
-from orftpc_cosim.blocks.roads import ISO8608, Bump, PaperFormula, Sine
+from orftpc_cosim.blocks.roads import ISO8608, Bump, PaperFormula, Road, Sine
 from orftpc_cosim.blocks.settings import ORFTPCSettings
 from orftpc_cosim.errors import ScenarioError
 from orftpc_cosim.model.quarter_car import STATE_NAMES, QuarterCarParameters
@@ -101,7 +100,7 @@ class Scenario:
     parameters: dict[str, float]
     ports: dict[str, str]
     sensors: list[str]
-    road: Any
+    road: Road
     faults: list[Fault]
     variants: list[Variant]
     zmax: float = 0.04

@@ -19,15 +19,33 @@ exactly at every communication point.
 from __future__ import annotations
 
 import math
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from master import PythonSlave
 
 
+@runtime_checkable
+class Road(Protocol):
+    """What the road block needs of a profile."""
+
+    #: ``True`` for a velocity sequence held over each sample (the paper's formula); ``False``
+    #: for a displacement profile, whose step-average velocity the block outputs.
+    sampled: bool
+
+    def z0(self, t: float) -> float:
+        """Road displacement at ``t`` [m]."""
+
+    def w(self, t: float) -> float:
+        """Road velocity at ``t`` [m/s]."""
+
+
 class Bump:
     """Standard bump of height ``amplitude`` [m], length ``length`` [m], at ``speed`` [m/s],
     starting at ``start`` [s]."""
+
+    sampled = False
 
     def __init__(self, amplitude: float = 0.1, length: float = 5.0, speed: float = 12.5,
                  start: float = 0.5):
@@ -53,6 +71,8 @@ class Bump:
 
 class Sine:
     """``z0 = amplitude sin(2 pi frequency t)``."""
+
+    sampled = False
 
     def __init__(self, amplitude: float = 0.01, frequency: float = 1.0):
         self.A, self.f = amplitude, frequency
@@ -102,6 +122,8 @@ class ISO8608:
     generator.
     """
 
+    sampled = False
+
     def __init__(self, road_class: str = "C", speed: float = 12.5, seed: int = 0,
                  n_min: float = 0.011, n_max: float = 2.83, n_waves: int = 400):
         if road_class not in ISO8608_GD0:
@@ -138,13 +160,14 @@ class RoadBlock(PythonSlave):
     ----------
     name : str
         Component name.
-    profile : Bump, Sine, PaperFormula or ISO8608
-        The road.
+    profile : Road
+        The road (:class:`Bump`, :class:`Sine`, :class:`PaperFormula`, :class:`ISO8608`, or
+        anything with ``sampled``, ``z0`` and ``w``).
     step : float
         Communication step [s], for the step-average velocity.
     """
 
-    def __init__(self, name: str, profile, step: float):
+    def __init__(self, name: str, profile: Road, step: float):
         super().__init__(name, outputs=["w", "z0"])
         self.profile, self.h, self.time = profile, step, 0.0
 
@@ -154,7 +177,7 @@ class RoadBlock(PythonSlave):
 
     def velocity(self, t: float) -> float:
         """Velocity held over ``[t, t + h]``: the sample for sampled roads, else the average."""
-        if getattr(self.profile, "sampled", False):
+        if self.profile.sampled:
             return self.profile.w(t)
         return (self.profile.z0(t + self.h) - self.profile.z0(t)) / self.h
 

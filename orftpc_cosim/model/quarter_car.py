@@ -16,32 +16,38 @@ section 2), the plant of method.md section 1 is, at a frozen ``a``,
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 
+from fmu_models.quarter_car import PARAMETERS as FMU_PARAMETERS
 from orftpc_cosim.errors import ScenarioError
 
 GRAVITY = 9.80665
 
 
+#: The plant FMU's parameter defaults: the one place they are written (the FMU source).
+DEFAULTS = {name: default for name, default, _, _ in FMU_PARAMETERS}
+
+
 @dataclass(frozen=True)
 class QuarterCarParameters:
-    """Quarter-car parameters (method.md section 1; the benchmark set behind the paper)."""
+    """Quarter-car parameters (method.md section 1; the benchmark set behind the paper), with
+    the plant FMU's defaults (:data:`fmu_models.quarter_car.PARAMETERS`)."""
 
-    ms: float = 973.0
+    ms: float = DEFAULTS["ms"]
     """Sprung (body) mass [kg]."""
-    mus: float = 114.0
+    mus: float = DEFAULTS["mus"]
     """Unsprung (wheel) mass [kg]."""
-    ks: float = 42720.0
+    ks: float = DEFAULTS["ks"]
     """Linear suspension stiffness [N/m]."""
-    cs: float = 1095.0
+    cs: float = DEFAULTS["cs"]
     """Suspension damping [N s/m]."""
-    kus: float = 101115.0
+    kus: float = DEFAULTS["kus"]
     """Tire stiffness [N/m]."""
-    cus: float = 14.6
+    cus: float = DEFAULTS["cus"]
     """Tire damping [N s/m]."""
-    Ns: float = 2.0e5
+    Ns: float = DEFAULTS["Ns"]
     """Cubic suspension stiffness [N/m^3]; method.md section 2 explains its feasibility limit."""
 
     @classmethod
@@ -53,10 +59,6 @@ class QuarterCarParameters:
             raise ScenarioError([f"plant parameter {n!r} is unknown; expected one of "
                                  f"{sorted(names)}" for n in unknown])
         return cls(**{k: float(v) for k, v in overrides.items()})
-
-    def as_dict(self) -> dict[str, float]:
-        """Parameters by name."""
-        return asdict(self)
 
     @property
     def static_tire_load(self) -> float:
