@@ -79,9 +79,8 @@ class ScenarioResult:
 def metric_columns(scn: Scenario) -> dict[str, str]:
     """Trace columns the metrics read."""
     P = scn.ports
-    return {"body_acc": f"plant.{P['body_acc']}", "x1": f"plant.{P['x1']}",
-            "x3": f"plant.{P['x3']}", "tire_force": f"plant.{P['tire_force']}",
-            "u": "controller.u"}
+    return {"body_acc": f"plant.{P['body_acc']}", "tire_force": f"plant.{P['tire_force']}",
+            "u": "controller.u", **{s: f"plant.{P[s]}" for s in STATE_NAMES}}
 
 
 def build_systems(scn: Scenario, base: Path, variants: list[str] | None = None
