@@ -7,7 +7,15 @@ class OrftpcError(Exception):
 
 
 class ScenarioError(OrftpcError, ValueError):
-    """A scenario file is wrong: unknown key, wrong type, bad value. Lists every problem."""
+    """A scenario file is wrong: unknown key, wrong type, bad value. Lists every problem.
+
+    Parameters
+    ----------
+    problems : str or list of str
+        Every problem.
+    source : str
+        The file or table they are in.
+    """
 
     def __init__(self, problems: list[str] | str, source: str = "scenario"):
         self.problems = [problems] if isinstance(problems, str) else list(problems)

@@ -83,3 +83,17 @@ def test_parameters_are_settable_per_run(quarter_car_fmu, linear_quarter_car_fmu
     assert abs(cubic["plant.x3"] - zero["plant.x3"]) > 1e-6
     with pytest.raises(ValueError, match="no variable 'Nss'"):
         load_fmu("plant", quarter_car_fmu, {"Nss": 1.0})
+
+
+def test_the_model_and_the_fmu_share_their_parameter_defaults(quarter_car_fmu):
+    """The defaults are written once (the FMU source); the controller's model reads them."""
+    from dataclasses import asdict
+
+    from fmpy import read_model_description
+
+    from orftpc_cosim.model.quarter_car import QuarterCarParameters
+
+    starts = {v.name: float(v.start) for v in read_model_description(
+        str(quarter_car_fmu)).modelVariables if v.causality == "parameter"}
+    for name, value in asdict(QuarterCarParameters()).items():
+        assert starts[name] == value, name

@@ -73,7 +73,13 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``orftpc-cosim``."""
+    """Entry point of ``orftpc-cosim``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments; default ``sys.argv[1:]``.
+    """
     parser = argparse.ArgumentParser(
         prog="orftpc-cosim",
         description="FMU-based co-simulation of observer-based robust fault-tolerant "

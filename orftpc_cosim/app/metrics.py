@@ -56,6 +56,13 @@ def table2(metrics: dict[str, dict], reference: str = "passive") -> str:
 
     Columns: max / RMS of body acceleration, suspension deflection, tire deflection, the
     body-acceleration RMS change against ``reference``, ``u_max`` and stroke violations.
+
+    Parameters
+    ----------
+    metrics : dict
+        Metrics by variant, as in ``metrics.json``.
+    reference : dict, optional
+        Rows to print below (the paper's Table 2 by default).
     """
     head = (f"{'variant':<28}{'acc max':>9}{'acc rms':>9}{'defl max':>10}{'defl rms':>10}"
             f"{'tire max':>10}{'tire rms':>11}{'d acc rms':>10}{'u max':>8}{'viol':>6}")

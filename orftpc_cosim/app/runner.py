@@ -29,7 +29,13 @@ from orftpc_cosim.model.quarter_car import STATE_NAMES
 
 
 def sensor_matrix(sensors: list[str]) -> np.ndarray:
-    """``C`` selecting the named states (one row per sensor)."""
+    """``C`` selecting the named states (one row per sensor).
+
+    Parameters
+    ----------
+    sensors : list of str
+        State names of the sensors (``"x3"``, ...).
+    """
     C = np.zeros((len(sensors), len(STATE_NAMES)))
     for i, s in enumerate(sensors):
         C[i, STATE_NAMES.index(s)] = 1.0
@@ -37,7 +43,15 @@ def sensor_matrix(sensors: list[str]) -> np.ndarray:
 
 
 def build_controller(scn: Scenario, v: Variant):
-    """The controller slave of a variant."""
+    """The controller slave of a variant.
+
+    Parameters
+    ----------
+    scn : Scenario
+        The scenario.
+    v : Variant
+        The variant.
+    """
     if v.controller == "passive":
         return Passive("controller")
     model = quarter_car_lpv(scn.model_parameters, scn.Ts, v.settings.beta,
@@ -49,7 +63,17 @@ def build_controller(scn: Scenario, v: Variant):
 
 
 def build_system(scn: Scenario, v: Variant, base: Path) -> System:
-    """Road, plant FMU, fault block and controller of variant ``v``, connected by name."""
+    """Road, plant FMU, fault block and controller of variant ``v``, connected by name.
+
+    Parameters
+    ----------
+    scn : Scenario
+        The scenario.
+    v : Variant
+        The variant.
+    base : Path
+        Folder that relative plant paths are resolved against.
+    """
     plant_ref = scn.plant_path(base)
     fmu = cached_fmu(plant_ref) if plant_ref in BUILTIN_PLANTS else plant_ref
     plant = load_fmu("plant", fmu, scn.parameters)
@@ -70,14 +94,28 @@ def build_system(scn: Scenario, v: Variant, base: Path) -> System:
 
 @dataclass
 class ScenarioResult:
-    """Traces and metrics of every variant."""
+    """Traces and metrics of every variant.
+
+    Parameters
+    ----------
+    traces : dict of DataFrame
+        Trace of each variant.
+    metrics : dict of dict
+        Metrics of each variant.
+    """
 
     traces: dict[str, pd.DataFrame] = field(default_factory=dict)
     metrics: dict[str, dict] = field(default_factory=dict)
 
 
 def metric_columns(scn: Scenario) -> dict[str, str]:
-    """Trace columns the metrics read."""
+    """Trace columns the metrics read.
+
+    Parameters
+    ----------
+    scn : Scenario
+        The scenario (its port mapping).
+    """
     P = scn.ports
     return {"body_acc": f"plant.{P['body_acc']}", "tire_force": f"plant.{P['tire_force']}",
             "u": "controller.u", **{s: f"plant.{P[s]}" for s in STATE_NAMES}}
@@ -88,6 +126,15 @@ def build_systems(scn: Scenario, base: Path, variants: list[str] | None = None
     """Every variant's system (or the named ones'), built before anything runs: a typo in
     the last variant shows before the first has run. Every problem of every variant is in
     one :class:`ScenarioError`.
+    Parameters
+    ----------
+    scn : Scenario
+        The scenario.
+    base : Path
+        Folder that relative plant paths are resolved against.
+    variants : list of str, optional
+        Only these variants.
+
 
     Raises
     ------
@@ -122,6 +169,19 @@ def run_scenario(scn: Scenario, out: Path | None, base: Path, progress=None,
     holds all of them side by side (``<variant>.<component>.<var>``) and ``metrics.json``
     is written: it exists only for a run that finished. A failing or interrupted variant
     keeps its trace and stops the run with the master's error.
+
+    Parameters
+    ----------
+    scn : Scenario
+        The scenario.
+    out : Path or None
+        Output folder; ``None`` writes nothing.
+    base : Path
+        Folder that relative plant paths are resolved against.
+    progress : bool, optional
+        Progress bar (``None``: on a terminal).
+    variants : list of str, optional
+        Only these variants.
     """
     res = ScenarioResult()
     for name, system in build_systems(scn, base, variants).items():

@@ -70,7 +70,19 @@ _SETTINGS_SCHEMA = {f.name: _TYPES.get(str(f.type), (float, list) if "float |" i
 
 @dataclass
 class Variant:
-    """One run of the scenario: a controller and its settings."""
+    """One run of the scenario: a controller and its settings.
+
+    Parameters
+    ----------
+    name : str
+        Its name (a folder name).
+    controller : str
+        ``passive``, ``lqr`` or ``orftpc``.
+    settings : ORFTPCSettings
+        Controller settings.
+    sensors : list of str
+        Measured states.
+    """
 
     name: str
     controller: str
@@ -91,7 +103,39 @@ class Variant:
 
 @dataclass
 class Scenario:
-    """A parsed scenario (see the module docstring)."""
+    """A parsed scenario (see the module docstring).
+
+    Parameters
+    ----------
+    Ts : float
+        Control period and communication step [s].
+    stop_time : float
+        Run length [s].
+    algorithm : str
+        Master algorithm.
+    plant : str
+        Built-in plant name or FMU path.
+    parameters : dict
+        Plant FMU start values.
+    ports : dict
+        Controller-side port -> plant variable name.
+    sensors : list of str
+        Measured states.
+    road : Road
+        Road profile.
+    faults : list of Fault
+        Sensor faults.
+    variants : list of Variant
+        Runs on the same road and faults.
+    zmax : float
+        Stroke limit for the violation count [m].
+    source : str
+        Where it came from (for messages).
+    model_parameters : QuarterCarParameters
+        Parameters of the controller's model.
+    description : str
+        Free text.
+    """
 
     Ts: float
     stop_time: float
@@ -109,7 +153,13 @@ class Scenario:
     description: str = ""
 
     def plant_path(self, base: Path) -> Path | str:
-        """The plant FMU: a built-in name, or a path resolved against the scenario folder."""
+        """The plant FMU: a built-in name, or a path resolved against the scenario folder.
+
+        Parameters
+        ----------
+        base : Path
+            Folder of the scenario file.
+        """
         if self.plant in BUILTIN_PLANTS:
             return self.plant
         p = Path(self.plant).expanduser()
@@ -118,6 +168,11 @@ class Scenario:
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario TOML file.
+    Parameters
+    ----------
+    path : path-like
+        The TOML file.
+
 
     Raises
     ------
@@ -139,7 +194,15 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
-    """Validate a scenario given as nested dicts (the parsed TOML)."""
+    """Validate a scenario given as nested dicts (the parsed TOML).
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML.
+    source : str
+        Names the source in messages.
+    """
     p: list[str] = []
     top = _check(data, {"description": str, "simulation": dict, "plant": dict, "sensors": dict,
                         "road": dict, "faults": list, "controller": dict, "variants": list,

@@ -52,7 +52,13 @@ class Fault(ABC):
     stop: float = math.inf
 
     def problems(self, n_sensors: int) -> list[str]:
-        """Every problem of this fault for a block with ``n_sensors`` sensors."""
+        """Every problem of this fault for a block with ``n_sensors`` sensors.
+
+        Parameters
+        ----------
+        n_sensors : int
+            Number of sensors of the block.
+        """
         out = []
         if not 1 <= self.sensor <= n_sensors:
             out.append(f"fault {self.kind!r} sensor {self.sensor} is out of range; expected 1.."
@@ -65,7 +71,13 @@ class Fault(ABC):
         return []
 
     def active(self, t: float) -> bool:
-        """Whether ``t`` is inside the fault's window."""
+        """Whether ``t`` is inside the fault's window.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         return self.start <= t < self.stop
 
     def reset(self) -> None:  # noqa: B027 - most kinds hold nothing between runs
@@ -74,12 +86,26 @@ class Fault(ABC):
 
     @abstractmethod
     def apply(self, y: float, t: float) -> float:
-        """The faulty value of ``y`` at time ``t`` (the fault is active)."""
+        """The faulty value of ``y`` at time ``t`` (the fault is active).
+
+        Parameters
+        ----------
+        y : float
+            The sensor value before this fault.
+        t : float
+            Time [s].
+        """
 
 
 @dataclass
 class Bias(Fault):
-    """``y + value``."""
+    """``y + value``.
+
+    Parameters
+    ----------
+    value : float
+        Added to the sensor value.
+    """
 
     kind: ClassVar[str] = "bias"
     value: float | None = None
@@ -88,25 +114,53 @@ class Bias(Fault):
         return [] if self.value is not None else ["fault 'bias' needs a 'value'"]
 
     def apply(self, y: float, t: float) -> float:
-        """``y + value``."""
+        """``y + value``.
+
+        Parameters
+        ----------
+        y : float
+            The sensor value before this fault.
+        t : float
+            Time [s].
+        """
         return y + self.value
 
 
 @dataclass
 class Drift(Fault):
-    """``y + rate (t - start)``."""
+    """``y + rate (t - start)``.
+
+    Parameters
+    ----------
+    rate : float
+        Slope [unit/s] from ``start``.
+    """
 
     kind: ClassVar[str] = "drift"
     rate: float = 0.0
 
     def apply(self, y: float, t: float) -> float:
-        """``y + rate (t - start)``."""
+        """``y + rate (t - start)``.
+
+        Parameters
+        ----------
+        y : float
+            The sensor value before this fault.
+        t : float
+            Time [s].
+        """
         return y + self.rate * (t - self.start)
 
 
 @dataclass
 class Sinusoid(Fault):
-    """``y + amplitude (cos(omega t + phase) + offset)``, ``t`` the absolute time."""
+    """``y + amplitude (cos(omega t + phase) + offset)``, ``t`` the absolute time.
+
+    Parameters
+    ----------
+    amplitude, omega, offset, phase : float
+        Of ``amplitude (cos(omega t + phase) + offset)``.
+    """
 
     kind: ClassVar[str] = "sinusoid"
     amplitude: float = 0.0
@@ -115,25 +169,53 @@ class Sinusoid(Fault):
     phase: float = 0.0
 
     def apply(self, y: float, t: float) -> float:
-        """``y + amplitude (cos(omega t + phase) + offset)``."""
+        """``y + amplitude (cos(omega t + phase) + offset)``.
+
+        Parameters
+        ----------
+        y : float
+            The sensor value before this fault.
+        t : float
+            Time [s].
+        """
         return y + self.amplitude * (math.cos(self.omega * t + self.phase) + self.offset)
 
 
 @dataclass
 class Gain(Fault):
-    """``factor y``."""
+    """``factor y``.
+
+    Parameters
+    ----------
+    factor : float
+        Multiplies the sensor value.
+    """
 
     kind: ClassVar[str] = "gain"
     factor: float = 1.0
 
     def apply(self, y: float, t: float) -> float:
-        """``factor y``."""
+        """``factor y``.
+
+        Parameters
+        ----------
+        y : float
+            The sensor value before this fault.
+        t : float
+            Time [s].
+        """
         return self.factor * y
 
 
 @dataclass
 class Stuck(Fault):
-    """The value at ``start`` (or ``value`` when given), held."""
+    """The value at ``start`` (or ``value`` when given), held.
+
+    Parameters
+    ----------
+    value : float, optional
+        The held value; default the value at ``start``.
+    """
 
     kind: ClassVar[str] = "stuck"
     value: float | None = None
@@ -144,7 +226,15 @@ class Stuck(Fault):
         self._held = None
 
     def apply(self, y: float, t: float) -> float:
-        """The held value."""
+        """The held value.
+
+        Parameters
+        ----------
+        y : float
+            The sensor value before this fault.
+        t : float
+            Time [s].
+        """
         if self._held is None:
             self._held = y if self.value is None else self.value
         return self._held
@@ -153,7 +243,15 @@ class Stuck(Fault):
 @dataclass
 class Noise(Fault):
     """``y + std n_k``, ``n_k`` standard normal from a generator seeded with ``seed``, one
-    draw per communication point."""
+    draw per communication point.
+
+    Parameters
+    ----------
+    std : float
+        Standard deviation.
+    seed : int
+        Seed of the generator.
+    """
 
     kind: ClassVar[str] = "noise"
     std: float = 0.0
@@ -169,7 +267,15 @@ class Noise(Fault):
         self._rng = self._draw = None
 
     def apply(self, y: float, t: float) -> float:
-        """``y + std n_k`` (the same draw for the same ``t``)."""
+        """``y + std n_k`` (the same draw for the same ``t``).
+
+        Parameters
+        ----------
+        y : float
+            The sensor value before this fault.
+        t : float
+            Time [s].
+        """
         if self._draw is None or self._draw[0] != t:
             if self._rng is None:
                 self._rng = np.random.default_rng(self.seed)
@@ -179,7 +285,15 @@ class Noise(Fault):
 
 @dataclass
 class Dropout(Fault):
-    """``value`` (default 0) during the first ``duration`` seconds of every ``period``."""
+    """``value`` (default 0) during the first ``duration`` seconds of every ``period``.
+
+    Parameters
+    ----------
+    period, duration : float
+        The signal is lost for ``duration`` of every ``period`` [s].
+    value : float, optional
+        Output while lost (default 0).
+    """
 
     kind: ClassVar[str] = "dropout"
     period: float = 1.0
@@ -193,7 +307,15 @@ class Dropout(Fault):
                 f"period {self.period}"]
 
     def apply(self, y: float, t: float) -> float:
-        """``value`` while lost, else ``y``."""
+        """``value`` while lost, else ``y``.
+
+        Parameters
+        ----------
+        y : float
+            The sensor value before this fault.
+        t : float
+            Time [s].
+        """
         phase = math.fmod(t - self.start, self.period)
         lost = phase < self.duration - 1e-12
         return (0.0 if self.value is None else self.value) if lost else y
@@ -205,7 +327,13 @@ FAULT_KINDS: dict[str, type[Fault]] = {c.kind: c for c in (Bias, Drift, Sinusoid
 
 
 def fault_fields(kind: str) -> dict[str, str]:
-    """The settable fields of a fault kind and their types, as written in the dataclass."""
+    """The settable fields of a fault kind and their types, as written in the dataclass.
+
+    Parameters
+    ----------
+    kind : str
+        A key of :data:`FAULT_KINDS`.
+    """
     return {f.name: str(f.type) for f in fields(FAULT_KINDS[kind]) if not f.name.startswith("_")}
 
 
@@ -250,7 +378,15 @@ class FaultBlock(PythonSlave):
             f.reset()
 
     def faulty(self, y_true: Sequence[float], t: float) -> list[float]:
-        """``y_f`` at time ``t`` for the true sensor values ``y_true``."""
+        """``y_f`` at time ``t`` for the true sensor values ``y_true``.
+
+        Parameters
+        ----------
+        y_true : sequence of float
+            True sensor values.
+        t : float
+            Time [s].
+        """
         y = [float(v) for v in y_true]
         for fault in self.faults:
             if fault.active(t):

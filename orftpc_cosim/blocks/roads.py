@@ -35,15 +35,39 @@ class Road(Protocol):
     sampled: bool
 
     def z0(self, t: float) -> float:
-        """Road displacement at ``t`` [m]."""
+        """Road displacement at ``t`` [m].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
 
     def w(self, t: float) -> float:
-        """Road velocity at ``t`` [m/s]."""
+        """Road velocity at ``t`` [m/s].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
 
 
 class Bump:
     """Standard bump of height ``amplitude`` [m], length ``length`` [m], at ``speed`` [m/s],
-    starting at ``start`` [s]."""
+    starting at ``start`` [s].
+
+    Parameters
+    ----------
+    amplitude : float
+        Height [m].
+    length : float
+        Length [m].
+    speed : float
+        Vehicle speed [m/s].
+    start : float
+        Time the wheel reaches it [s].
+    """
 
     sampled = False
 
@@ -54,14 +78,26 @@ class Bump:
         self.A, self.l, self.V, self.t0 = amplitude, length, speed, start
 
     def z0(self, t: float) -> float:
-        """Road displacement [m]."""
+        """Road displacement [m].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         s = t - self.t0
         if s <= 0 or s >= self.l / self.V:
             return 0.0
         return 0.5 * self.A * (1.0 - math.cos(2.0 * math.pi * self.V * s / self.l))
 
     def w(self, t: float) -> float:
-        """Road velocity [m/s]."""
+        """Road velocity [m/s].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         s = t - self.t0
         if s <= 0 or s >= self.l / self.V:
             return 0.0
@@ -70,7 +106,15 @@ class Bump:
 
 
 class Sine:
-    """``z0 = amplitude sin(2 pi frequency t)``."""
+    """``z0 = amplitude sin(2 pi frequency t)``.
+
+    Parameters
+    ----------
+    amplitude : float
+        [m].
+    frequency : float
+        [Hz].
+    """
 
     sampled = False
 
@@ -78,17 +122,37 @@ class Sine:
         self.A, self.f = amplitude, frequency
 
     def z0(self, t: float) -> float:
-        """Road displacement [m]."""
+        """Road displacement [m].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         return self.A * math.sin(2.0 * math.pi * self.f * t)
 
     def w(self, t: float) -> float:
-        """Road velocity [m/s]."""
+        """Road velocity [m/s].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         return 2.0 * math.pi * self.f * self.A * math.cos(2.0 * math.pi * self.f * t)
 
 
 class PaperFormula:
     """The paper's printed road velocity ``w(k) = amplitude cos(pi k) sin(0.26 pi k)``, held
-    over each sample of length ``Ts``."""
+    over each sample of length ``Ts``.
+
+    Parameters
+    ----------
+    Ts : float
+        Sample period [s].
+    amplitude : float
+        The printed 0.05.
+    """
 
     sampled = True
 
@@ -96,12 +160,24 @@ class PaperFormula:
         self.Ts, self.A = Ts, amplitude
 
     def w(self, t: float) -> float:
-        """Road velocity of the sample containing ``t`` [m/s]."""
+        """Road velocity of the sample containing ``t`` [m/s].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         k = math.floor(t / self.Ts + 1e-9)
         return self.A * math.cos(math.pi * k) * math.sin(0.26 * math.pi * k)
 
     def z0(self, t: float) -> float:
-        """Integral of the held velocity from 0 to ``t`` [m]."""
+        """Integral of the held velocity from 0 to ``t`` [m].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         k_full = math.floor(t / self.Ts + 1e-9)
         total = sum(self.w(i * self.Ts) for i in range(k_full)) * self.Ts
         return total + self.w(t) * (t - k_full * self.Ts)
@@ -120,6 +196,19 @@ class ISO8608:
 
     with ``n_i`` spaced ``delta_n`` over ``[n_min, n_max]`` and phases uniform from a seeded
     generator.
+
+    Parameters
+    ----------
+    road_class : str
+        ISO 8608 class, ``A`` to ``H``.
+    speed : float
+        Vehicle speed [m/s].
+    seed : int
+        Seed of the phases.
+    n_min, n_max : float
+        Spatial frequency band [cycle/m].
+    n_waves : int
+        Number of harmonics.
     """
 
     sampled = False
@@ -144,11 +233,23 @@ class ISO8608:
         return ISO8608_GD0[road_class] * (np.asarray(n) / 0.1) ** -2
 
     def z0(self, t: float) -> float:
-        """Road displacement [m]."""
+        """Road displacement [m].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         return float(np.sum(self.amp * np.cos(2 * np.pi * self.n * self.V * t + self.phi)))
 
     def w(self, t: float) -> float:
-        """Road velocity [m/s]."""
+        """Road velocity [m/s].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         k = 2 * np.pi * self.n * self.V
         return float(-np.sum(self.amp * k * np.sin(k * t + self.phi)))
 
@@ -176,7 +277,13 @@ class RoadBlock(PythonSlave):
         self.time = t0
 
     def velocity(self, t: float) -> float:
-        """Velocity held over ``[t, t + h]``: the sample for sampled roads, else the average."""
+        """Velocity held over ``[t, t + h]``: the sample for sampled roads, else the average.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         if self.profile.sampled:
             return self.profile.w(t)
         return (self.profile.z0(t + self.h) - self.profile.z0(t)) / self.h

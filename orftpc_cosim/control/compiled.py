@@ -95,7 +95,13 @@ class CompiledProblem:
                       dims_to_solver_cones(data[ConicSolver.DIMS]), settings)
 
     def solve(self, values: np.ndarray) -> Solve:
-        """Solve at the parameter values (concatenated in the order of ``parameters``)."""
+        """Solve at the parameter values (concatenated in the order of ``parameters``).
+
+        Parameters
+        ----------
+        values : ndarray
+            The parameters' values, concatenated.
+        """
         P, q, A, cones, settings = self._data
         b = self.b0 + self.Bp @ values
         sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
@@ -104,6 +110,14 @@ class CompiledProblem:
 
     def value(self, variable: cp.Variable, x: np.ndarray) -> np.ndarray:
         """The entries of ``variable`` in the solution vector ``x`` (column-major, as cvxpy
-        lays them out), reshaped."""
+        lays them out), reshaped.
+
+        Parameters
+        ----------
+        variable : cvxpy.Variable
+            A variable of the problem.
+        x : ndarray
+            A solution vector.
+        """
         c = self.columns[variable.id]
         return x[c:c + variable.size].reshape(variable.shape, order="F")

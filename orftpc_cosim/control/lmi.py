@@ -114,7 +114,19 @@ def certificate_margin(d, g, X, Y, M: Sequence, Z, A, B, D, Qh, Rh, mu_d, ubound
                        dscale: float, common: bool) -> float:
     """Smallest eigenvalue over every LMI of :func:`mpc_lmis` at a candidate solution, each
     relative to its largest entry, and of ``ubound - Z_ii`` and ``gamma``; at least
-    ``-CERTIFICATE_TOL`` passes."""
+    ``-CERTIFICATE_TOL`` passes.
+
+    Parameters
+    ----------
+    d : ndarray, shape (nx,)
+        Unit state.
+    g, X, Y, M, Z
+        The candidate: gamma, X, Y, M_r per vertex, Z.
+    A, B, D, Qh, Rh, mu_d, dscale, common
+        As :func:`mpc_lmis`.
+    ubound : float
+        Bound on ``Z_ii``.
+    """
     worst = min((ubound - float(np.max(np.diag(Z)))) / max(1.0, ubound), g)
     for _, m in mpc_lmis(np, d[:, None], g, X, X + X.T, Y, M, Z, A, B, D, Qh, Rh, mu_d,
                          dscale, common):

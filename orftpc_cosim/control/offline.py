@@ -37,6 +37,15 @@ from orftpc_cosim.errors import DimensionError, InfeasibleLMIError, SettingError
 
 def geometric_states(x1, levels: int, ratio: float) -> np.ndarray:
     """``x_i = ratio^(i-1) x_1`` for ``i = 1..levels``: the state sequence of Wan & Kothare.
+    Parameters
+    ----------
+    x1 : array_like
+        Outermost state.
+    levels : int
+        Number of states.
+    ratio : float
+        In ``(0, 1)``.
+
 
     Raises
     ------
@@ -146,7 +155,13 @@ class OfflineRobustMPC:
 
     def level_of(self, x) -> int:
         """Index of the smallest level set containing ``x``; ``-1`` when ``x`` lies outside
-        the outermost one."""
+        the outermost one.
+
+        Parameters
+        ----------
+        x : array_like
+            State.
+        """
         return self._level(np.asarray(x, float).reshape(self.nx))[0]
 
     def _level(self, xn: np.ndarray) -> tuple[int, np.ndarray]:
@@ -155,7 +170,13 @@ class OfflineRobustMPC:
         return (int(inside[-1]) if inside.size else -1), v
 
     def gain(self, x) -> tuple[np.ndarray, int]:
-        """Gain ``F_n`` (to the normalized input) for state ``x`` and its level."""
+        """Gain ``F_n`` (to the normalized input) for state ``x`` and its level.
+
+        Parameters
+        ----------
+        x : array_like
+            State.
+        """
         i, v = self._level(np.asarray(x, float).reshape(self.nx))
         if i < 0:
             return self._F[0], i
@@ -170,6 +191,11 @@ class OfflineRobustMPC:
 
         Status ``"optimal"`` inside the outermost level set, ``"outside"`` beyond it (the
         outermost gain is applied with no guarantee; ``u`` is clipped to ``umax``).
+
+        Parameters
+        ----------
+        x : array_like
+            State.
         """
         t0 = time.perf_counter()
         Fn, i = self.gain(x)

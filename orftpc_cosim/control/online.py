@@ -55,7 +55,9 @@ class MPCSolution:
         passed: the new gain is used); ``"skipped"`` (state too small) or ``"failed"`` (no
         certified solution): the last certified gain is kept.
     solve_time : float
-        Wall time of the whole call [s]; ``solver_time`` is Clarabel's own share.
+        Wall time of the whole call [s].
+    solver_time : float
+        Clarabel's own share of it [s].
     iterations : int
         Clarabel's iterations.
     certified : bool
@@ -322,7 +324,15 @@ class RobustMPC:
     def certificate_margin(self, d, g, X, Y, Ms, Z, ubound: float = 1.0,
                            dscale: float = 1.0) -> float:
         """:func:`~orftpc_cosim.control.lmi.certificate_margin` of a candidate of the scaled
-        problem (see :meth:`design`)."""
+        problem (see :meth:`design`).
+
+        Parameters
+        ----------
+        d, g, X, Y, Ms, Z
+            The candidate (see :func:`~orftpc_cosim.control.lmi.certificate_margin`).
+        ubound, dscale : float
+            Input bound and disturbance scale of the scaled problem.
+        """
         M = Ms * len(self.A) if self.lyapunov == "common" else Ms
         return certificate_margin(d, g, X, Y, M, Z, self._An, self._Bn, self._Dn, self._Qh,
                                   self._Rh, self.mu_d or 0.0, ubound, dscale,
@@ -342,6 +352,15 @@ class RobustMPC:
         nesting bounds ``inside_r / s^2``. That scaled problem is what Clarabel solves, so
         the small states of an offline sequence are as well posed as the large ones;
         ``F = Y~ X~^-1``, ``gamma = s^2 gamma~``, ``M_r = s^2 M~_r``.
+        Parameters
+        ----------
+        x : array_like
+            State.
+        inside : sequence of ndarray, optional
+            Nesting bounds ``M_r <= inside_r``.
+        strict : float, optional
+            Tightening for this solve.
+
 
         Raises
         ------
@@ -403,6 +422,11 @@ class RobustMPC:
         last certified gain and counts the event in :attr:`counts`; it never raises. ``u``
         is clipped to ``umax`` as a last guard (without a disturbance row the certificate
         already implies the bound).
+
+        Parameters
+        ----------
+        x : array_like
+            State.
         """
         t0 = time.perf_counter()
         x = np.asarray(x, float).reshape(self.nx)

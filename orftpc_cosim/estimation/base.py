@@ -73,7 +73,13 @@ class Observer(ABC):
         self._last: tuple[np.ndarray, np.ndarray] | None = None  # y_f and rho of k - 1
 
     def gain(self, rho: Sequence[float]) -> np.ndarray:
-        """Scheduled gain ``L(rho) = sum_r rho_r L_r``."""
+        """Scheduled gain ``L(rho) = sum_r rho_r L_r``.
+
+        Parameters
+        ----------
+        rho : sequence of float
+            Scheduling weights.
+        """
         return scheduled(rho, self.L)
 
     def make_step(self, y_f, u=None, w=None) -> Estimate:

@@ -171,6 +171,13 @@ def common_lyapunov_exists(A: Sequence, eps: float = 1e-7) -> bool:
 
     The descriptor observer's state error evolves with the open-loop ``A`` (method.md 4.2), so
     its LMI can only be feasible when this holds.
+
+    Parameters
+    ----------
+    A : sequence of ndarray
+        Vertex matrices.
+    eps : float
+        Margin of the strict inequality.
     """
     n = np.asarray(A[0]).shape[0]
     P = cp.Variable((n, n), symmetric=True)

@@ -30,6 +30,15 @@ from orftpc_cosim.model.quarter_car import QuarterCarParameters, continuous_matr
 
 def as_matrix(name: str, value, rows: int | None = None, cols: int | None = None) -> np.ndarray:
     """``value`` as a finite 2-D float array, checked against the expected shape.
+    Parameters
+    ----------
+    name : str
+        Names it in errors.
+    value : array_like
+        The matrix.
+    rows, cols : int, optional
+        Expected shape.
+
 
     Raises
     ------
@@ -70,6 +79,15 @@ def zoh(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray
 
         \exp\left(\begin{bmatrix} A & B \\ 0 & 0 \end{bmatrix} T_s\right)
         = \begin{bmatrix} A_d & B_d \\ 0 & I \end{bmatrix}
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        Continuous state matrix.
+    B : ndarray, shape (n, m)
+        Continuous input matrix.
+    Ts : float
+        Sample period [s].
     """
     n, m = A.shape[0], B.shape[1]
     block = np.zeros((n + m, n + m))
@@ -145,13 +163,25 @@ class LPVModel:
         return len(self.A)
 
     def at(self, rho: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(A(rho), B(rho), D(rho)) = sum_r rho_r (A_r, B_r, D_r)``."""
+        """``(A(rho), B(rho), D(rho)) = sum_r rho_r (A_r, B_r, D_r)``.
+
+        Parameters
+        ----------
+        rho : sequence of float
+            Weights.
+        """
         rho = np.asarray(rho, dtype=float)
         return tuple(scheduled(rho, mats) for mats in (self.A, self.B, self.D))
 
     def normalized(self, Sx, Su, Sw, Sy) -> LPVModel:
         """The model in normalized coordinates (module docstring); ``weights`` then takes a
-        normalized state."""
+        normalized state.
+
+        Parameters
+        ----------
+        Sx, Su, Sw, Sy : array_like
+            Diagonals of the scalings of state, input, disturbance, output.
+        """
         Sx, Su, Sw, Sy = (np.diag(np.atleast_1d(np.asarray(s, float))) for s in (Sx, Su, Sw, Sy))
         Sxi = np.linalg.inv(Sx)
         base = self.weights
@@ -163,7 +193,15 @@ class LPVModel:
 
 def stroke_weights(beta: float, index: int = 2) -> Callable[[np.ndarray], np.ndarray]:
     """Scheduling ``rho = [(beta^2 - a)/beta^2, a/beta^2]`` with ``a = clip(x[index]^2, 0,
-    beta^2)`` (method.md section 2; ``index = 2`` is the stroke ``x3``)."""
+    beta^2)`` (method.md section 2; ``index = 2`` is the stroke ``x3``).
+
+    Parameters
+    ----------
+    beta : float
+        Stroke bound of the polytope [m].
+    index : int
+        Position of the stroke in the state.
+    """
     b2 = beta * beta
 
     def weights(x: np.ndarray) -> np.ndarray:

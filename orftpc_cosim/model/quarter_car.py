@@ -68,7 +68,15 @@ class QuarterCarParameters:
 
 def continuous_matrices(p: QuarterCarParameters, a: float = 0.0
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(A(a), B, D)`` of the module docstring, with ``a`` the frozen value of ``x3^2``."""
+    """``(A(a), B, D)`` of the module docstring, with ``a`` the frozen value of ``x3^2``.
+
+    Parameters
+    ----------
+    p : QuarterCarParameters
+        Parameters.
+    a : float
+        Frozen value of ``x3^2``.
+    """
     k = p.ks + p.Ns * a
     A = np.array([
         [0.0, 1.0, 0.0, 0.0],
