@@ -115,6 +115,8 @@ def observer_gains(A: Sequence, C, B: Sequence, Cz, Dv=None, decay: float = 1.0,
     ------
     DimensionError
         If the matrices do not fit together or the vertex list is empty.
+    SettingError
+        For a decay rate outside ``(0, 1]``.
     InfeasibleLMIError
         If the solver finds no certificate; names the LMI, the status and the likely cause.
     """
@@ -131,7 +133,7 @@ def observer_gains(A: Sequence, C, B: Sequence, Cz, Dv=None, decay: float = 1.0,
     Cz = as_matrix("Cz", Cz, None, n)
     Dv = np.zeros((ny, nv)) if Dv is None else as_matrix("Dv", Dv, ny, nv)
     if not 0 < decay <= 1:
-        raise DimensionError(f"{name}: decay rate {decay} must be in (0, 1]")
+        raise SettingError(f"{name}: decay rate {decay} must be in (0, 1]")
     nr = len(A)
     P = [cp.Variable((n, n), symmetric=True) for _ in range(nr)]
     G = cp.Variable((n, n))

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import expm
 
-from orftpc_cosim.errors import DimensionError
+from orftpc_cosim.errors import DimensionError, SettingError
 from orftpc_cosim.model.quarter_car import QuarterCarParameters, continuous_matrices
 
 
@@ -227,7 +227,7 @@ def quarter_car_lpv(params: QuarterCarParameters, Ts: float, beta: float = 0.2,
         Measured outputs; default the stroke and the body velocity (method.md section 3).
     """
     if not (Ts > 0 and beta > 0):
-        raise DimensionError(f"Ts = {Ts} and beta = {beta} must be > 0")
+        raise SettingError(f"Ts = {Ts} and beta = {beta} must be > 0")
     C = np.array([[0, 0, 1, 0], [0, 0, 0, 1]], float) if C is None else C
     A, B, D = [], [], []
     for a in (0.0, beta * beta):
