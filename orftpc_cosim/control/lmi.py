@@ -19,8 +19,24 @@ For a state ``x`` (the unit state ``d`` of the rescaled problem, see
     \end{bmatrix} \succeq 0 \quad \forall (r, j)
 
 (the ``mu_d`` row and column only with a disturbance weight; one ``j`` per ``r`` with a common
-Lyapunov matrix, where ``M_r = X``). :func:`mpc_lmis` builds them from cvxpy expressions (the
-problem) or from arrays (the certificate check), so the two cannot disagree.
+Lyapunov matrix, where ``M_r = X``), and for constrained outputs ``z = C_z x``,
+``|z_j| <= z_max,j`` (Kothare et al. 1996, section 4.2.2):
+
+.. math::
+
+    \begin{bmatrix} XX - M_r & (A_r X + B_r Y)^T C_z^T \\
+    C_z (A_r X + B_r Y) & Z_o \end{bmatrix} \succeq 0 \quad \forall r, \qquad
+    (Z_o)_{jj} \le z_{max,j}^2 .
+
+With a common ``M_r = X`` it is Kothare's LMI: ``max |C_z A_cl x|^2`` over the invariant
+ellipsoid ``{x^T X^{-1} x <= 1}`` is ``C_z A_cl X A_cl^T C_z^T <= Z_o``. With Mao's
+parameter-dependent ``M_r`` and ``F = Y X^{-1}`` the same bound over ``{x^T M_r^{-1} x <= 1}``
+is ``C_z (A_r X + B_r Y) X^{-1} M_r X^{-T} (\cdot)^T C_z^T``, and
+``X^T M_r^{-1} X \succeq X + X^T - M_r`` (from ``(X - M_r)^T M_r^{-1} (X - M_r) \succeq 0``)
+makes the LMI above sufficient; it is affine in ``(A_r, B_r, M_r)``, so it holds for every
+convex combination with the same weights. :func:`mpc_lmis` builds them from cvxpy
+expressions (the problem) or from arrays (the certificate check), so the two cannot
+disagree.
 
 Notes
 -----
@@ -42,9 +58,10 @@ CERTIFICATE_TOL = 1e-7
 
 def mpc_lmis(lib, d_col, g, X, XX, Y, M: Sequence, Z, A: Sequence, B: Sequence,
              D: Sequence, Qh: np.ndarray, Rh: np.ndarray, mu_d: float | None, dscale,
-             common: bool) -> list:
+             common: bool, Cz: np.ndarray | None = None, Zo=None) -> list:
     r"""The LMI matrices of the module docstring, in the order: for every ``r`` the state and
-    the input LMI, then for every ``(r, j)`` the cost LMI.
+    the input LMI, then for every ``(r, j)`` the cost LMI, then for every ``r`` the output
+    LMI (with ``Cz``).
 
     Parameters
     ----------
@@ -68,12 +85,16 @@ def mpc_lmis(lib, d_col, g, X, XX, Y, M: Sequence, Z, A: Sequence, B: Sequence,
         Factor on ``D_r`` (``1/s`` of the rescaling).
     common : bool
         One cost LMI per ``r`` (``M_j = X`` for every ``j``).
+    Cz : ndarray, shape (nz, nx), optional
+        Constrained outputs; none without.
+    Zo : expression or ndarray, shape (nz, nz), optional
+        The output bound matrix ``Z_o``.
 
     Returns
     -------
     list of (kind, matrix)
-        ``kind`` is ``"state"``, ``"input"`` or ``"cost"``; cost matrices are not yet
-        symmetrized (the caller uses ``0.5 (M + M^T)``).
+        ``kind`` is ``"state"``, ``"input"``, ``"cost"`` or ``"output"``; cost and output
+        matrices are not yet symmetrized (the caller uses ``0.5 (M + M^T)``).
     """
     block = cp.bmat if lib is cp else np.block
     nx, nr = A[0].shape[0], len(A)
@@ -107,14 +128,19 @@ def mpc_lmis(lib, d_col, g, X, XX, Y, M: Sequence, Z, A: Sequence, B: Sequence,
             out.append(("cost", block(rows)))
             if common:
                 break
+    if Cz is not None and len(Cz):
+        for r in range(nr):
+            CAXBY = Cz @ (A[r] @ X + B[r] @ Y)
+            out.append(("output", block([[XX - M[r], CAXBY.T], [CAXBY, Zo]])))
     return out
 
 
 def certificate_margin(d, g, X, Y, M: Sequence, Z, A, B, D, Qh, Rh, mu_d, ubound: float,
-                       dscale: float, common: bool) -> float:
+                       dscale: float, common: bool, Cz: np.ndarray | None = None, Zo=None,
+                       zbound=None) -> float:
     """Smallest eigenvalue over every LMI of :func:`mpc_lmis` at a candidate solution, each
-    relative to its largest entry, and of ``ubound - Z_ii`` and ``gamma``; at least
-    ``-CERTIFICATE_TOL`` passes.
+    relative to its largest entry, and of ``ubound - Z_ii``, ``zbound_j - (Z_o)_jj`` and
+    ``gamma``; at least ``-CERTIFICATE_TOL`` passes.
 
     Parameters
     ----------
@@ -126,10 +152,17 @@ def certificate_margin(d, g, X, Y, M: Sequence, Z, A, B, D, Qh, Rh, mu_d, ubound
         As :func:`mpc_lmis`.
     ubound : float
         Bound on ``Z_ii``.
+    Cz, Zo : ndarray, optional
+        Constrained outputs and the output bound matrix of the candidate.
+    zbound : ndarray, optional
+        Bound on each ``(Z_o)_jj`` (with the slack of the soft form added).
     """
     worst = min((ubound - float(np.max(np.diag(Z)))) / max(1.0, ubound), g)
+    if Cz is not None and len(Cz):
+        zb = np.asarray(zbound, float)
+        worst = min(worst, float(np.min((zb - np.diag(Zo)) / np.maximum(1.0, zb))))
     for _, m in mpc_lmis(np, d[:, None], g, X, X + X.T, Y, M, Z, A, B, D, Qh, Rh, mu_d,
-                         dscale, common):
+                         dscale, common, Cz, Zo):
         m = 0.5 * (m + m.T)
         worst = min(worst, float(np.min(np.linalg.eigvalsh(m)))
                     / max(1.0, float(np.max(np.abs(m)))))

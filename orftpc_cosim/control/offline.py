@@ -100,11 +100,15 @@ class OfflineRobustMPC:
 
     def __init__(self, vertices: Sequence, Q, R, umax, states, lyapunov: str = "common",
                  disturbance_weight: float | None = None, interpolate: bool = True,
-                 strict: float = 1e-4, solver_options: dict | None = None):
+                 strict: float = 1e-4, solver_options: dict | None = None,
+                 output_constraints: Sequence | None = None, soft: bool = True,
+                 slack_weight: float = 1e3):
         t0 = time.perf_counter()
         self._lmi = RobustMPC(vertices, Q, R, umax, lyapunov=lyapunov,
                               disturbance_weight=disturbance_weight, fast=False,
-                              solver_options=solver_options)
+                              solver_options=solver_options,
+                              output_constraints=output_constraints, soft=soft,
+                              slack_weight=slack_weight)
         lmi = self._lmi
         states = np.atleast_2d(np.asarray(states, float))
         if states.ndim != 2 or states.shape[1] != lmi.nx or len(states) == 0:

@@ -62,6 +62,10 @@ class MPCSolution:
         Clarabel's iterations.
     certified : bool
         Whether this sample's solution passed the numerical certificate check.
+    slack : float
+        With soft output constraints: how far the certified output bound of this sample's
+        gain lies beyond the limit (largest over the outputs, in the outputs' units); 0 when
+        the limit holds.
     """
 
     u: np.ndarray
@@ -72,6 +76,7 @@ class MPCSolution:
     solver_time: float = 0.0
     iterations: int = 0
     certified: bool = False
+    slack: float = 0.0
 
 
 @dataclass
@@ -115,6 +120,10 @@ class Candidate:
         Clarabel's own time [s].
     iterations : int
         Clarabel's iterations.
+    Zo : ndarray or None
+        Output bound matrix (with output constraints).
+    sigma : ndarray or None
+        Slack of the soft output bounds.
     """
 
     solved: bool
@@ -126,6 +135,8 @@ class Candidate:
     Z: np.ndarray | None
     solver_time: float = 0.0
     iterations: int = 0
+    Zo: np.ndarray | None = None
+    sigma: np.ndarray | None = None
 
 
 def _psd_sqrt(M: np.ndarray) -> np.ndarray:
@@ -176,6 +187,106 @@ def _vertices(vertices: Sequence) -> tuple[list, list, list]:
     return A, B, D
 
 
+class _Program:
+    """The LMI program of a :class:`RobustMPC`: its cvxpy variables and parameters, the
+    problem, and (for the fast path) the compiled Clarabel data. ``soft`` adds the slack of
+    the output bounds and its weight in the objective."""
+
+    def __init__(self, mpc: RobustMPC, soft: bool):
+        nx, nu = mpc.nx, mpc.nu
+        self.common = mpc.lyapunov == "common"
+        self.x = cp.Parameter(nx, name="d")
+        self.x.value = np.ones(nx)
+        self.ubound = cp.Parameter(nonneg=True, name="ubound")
+        self.ubound.value = 1.0
+        self.dscale = cp.Parameter(nonneg=True, name="dscale")
+        self.dscale.value = 1.0
+        self.eps = cp.Parameter(nonneg=True, name="strict")
+        self.eps.value = mpc.strict
+        self.g = cp.Variable(name="gamma")
+        self.X = cp.Variable((nx, nx), name="X")
+        self.Y = cp.Variable((nu, nx), name="Y")
+        self.Z = _SymVar(nu)
+        self.Msym = [_SymVar(nx)] if self.common else [_SymVar(nx) for _ in mpc.A]
+        if self.common:
+            X = self.Msym[0].expr
+            M, XX = [X] * len(mpc.A), 2 * X  # X + X^T with X = M symmetric
+        else:
+            M, X = [m.expr for m in self.Msym], self.X
+            XX = X + X.T
+        xcol = cp.reshape(self.x, (nx, 1), order="F")
+        cons = [self.g >= 0, cp.diag(self.Z.expr) <= self.ubound]
+        objective = self.g
+        nz = len(mpc.zmax)
+        self.Zo = _SymVar(nz) if nz else None
+        # a plain variable with its sign as a constraint: cvxpy replaces variables that carry
+        # attributes, and the compiled path reads this one by its id
+        self.sigma = cp.Variable(nz, name="sigma") if nz and soft else None
+        self.zbound = cp.Parameter(nz, nonneg=True, name="zbound") if nz else None
+        parameters = [self.x, self.ubound, self.dscale]
+        if nz:
+            self.zbound.value = np.ones(nz)
+            bound = self.zbound + self.sigma if soft else self.zbound
+            cons.append(cp.diag(self.Zo.expr) <= bound)
+            parameters.append(self.zbound)
+            if soft:
+                cons.append(self.sigma >= 0)
+                objective = self.g + mpc.slack_weight * cp.sum(self.sigma)
+        for kind, m in mpc_lmis(cp, xcol, self.g, X, XX, self.Y, M, self.Z.expr, mpc._An,
+                                mpc._Bn, mpc._Dn, mpc._Qh, mpc._Rh, mpc.mu_d, self.dscale,
+                                self.common, mpc.Cz if nz else None,
+                                self.Zo.expr if nz else None):
+            if kind in ("cost", "output"):
+                m = 0.5 * (m + m.T)
+            cons.append(m >> self.eps * np.eye(m.shape[0]))
+        self.problem = cp.Problem(cp.Minimize(objective), cons)
+        self.strict = mpc.strict
+        self.compiled = (CompiledProblem(self.problem, parameters, {self.eps: mpc.strict},
+                                         mpc.solver_options) if mpc.fast else None)
+
+    def candidate_fast(self, d: np.ndarray, ubound: float, dscale: float,
+                       zbound: np.ndarray) -> Candidate:
+        """Solve the compiled data at these parameters."""
+        c = self.compiled
+        s = c.solve(np.r_[d, ubound, dscale, zbound])
+        Ms = [m.value_of(c.value(m.var, s.x)) for m in self.Msym]
+        X = Ms[0] if self.common else c.value(self.X, s.x)
+        Zo = self.Zo.value_of(c.value(self.Zo.var, s.x)) if self.Zo is not None else None
+        sigma = c.value(self.sigma, s.x) if self.sigma is not None else None
+        return Candidate("Solved" in s.status and "Almost" not in s.status,
+                         "AlmostSolved" in s.status, float(c.value(self.g, s.x)), X,
+                         c.value(self.Y, s.x), Ms, self.Z.value_of(c.value(self.Z.var, s.x)),
+                         s.solver_time, s.iterations, Zo, sigma)
+
+    def candidate_naive(self, d: np.ndarray, ubound: float, dscale: float,
+                        zbound: np.ndarray) -> Candidate:
+        """Solve through ``Problem.solve`` at these parameters."""
+        self.x.value, self.ubound.value, self.dscale.value = d, ubound, dscale
+        if self.zbound is not None:
+            self.zbound.value = zbound
+        self.eps.value = self.strict
+        try:
+            self.problem.solve(solver=cp.CLARABEL)
+        except cp.SolverError:
+            return Candidate(False, False, np.nan, None, None, [], None)
+        if self.g.value is None:
+            return Candidate(False, False, np.nan, None, None, [], None)
+        stats = self.problem.solver_stats
+        st = self.problem.status
+        return self.values(st == cp.OPTIMAL, st == cp.OPTIMAL_INACCURATE,
+                           stats.solve_time or 0.0, stats.num_iters or 0)
+
+    def values(self, solved: bool, almost: bool, solver_time: float = 0.0,
+               iterations: int = 0) -> Candidate:
+        """The candidate of the last cvxpy solve."""
+        Ms = [m.value_of(m.var.value) for m in self.Msym]
+        X = Ms[0] if self.common else self.X.value
+        Zo = self.Zo.value_of(self.Zo.var.value) if self.Zo is not None else None
+        sigma = np.asarray(self.sigma.value) if self.sigma is not None else None
+        return Candidate(solved, almost, float(self.g.value), X, self.Y.value, Ms,
+                         self.Z.value_of(self.Z.var.value), solver_time, iterations, Zo, sigma)
+
+
 class RobustMPC:
     r"""Online robust MPC (module docstring) on a polytopic discrete-time system.
 
@@ -205,6 +316,18 @@ class RobustMPC:
         measured effect).
     solver_options : dict, optional
         Clarabel settings (attribute name -> value).
+    output_constraints : sequence of (row, limit), optional
+        Constrained outputs ``z_j = row_j x`` (``row`` of length ``nx``, in the coordinates of
+        the vertices) with ``|z_j| <= limit_j`` (:mod:`~orftpc_cosim.control.lmi`).
+    soft : bool
+        Soft output bounds (default): where the hard problem has no certified solution, a
+        second problem with ``(Z_o)_jj <= z_max,j^2 + sigma_j``, ``sigma >= 0`` and
+        ``slack_weight * sum(sigma)`` added to the objective gives a certified gain with a
+        relaxed bound (recorded as :attr:`MPCSolution.slack`), so the slack is zero whenever
+        the hard problem is feasible. ``False``: such a solve fails (the last gain is kept).
+    slack_weight : float
+        Weight of the slack in the soft problem (in the units of the scaled problem, the
+        outputs normalized by their limits).
 
     Raises
     ------
@@ -212,12 +335,15 @@ class RobustMPC:
         For an empty vertex list, non-square or mismatched matrices.
     SettingError
         For ``umax <= 0``, ``Q`` not positive semidefinite, ``R`` not positive definite, an
-        unknown ``lyapunov``, ``strict`` outside ``[0, 1)``, a bad ``disturbance_weight``.
+        unknown ``lyapunov``, ``strict`` outside ``[0, 1)``, a bad ``disturbance_weight``,
+        output limits that are not positive.
     """
 
     def __init__(self, vertices: Sequence, Q, R, umax, lyapunov: str = "parameter-dependent",
                  disturbance_weight: float | None = None, min_norm: float = 1e-3,
-                 fast: bool = True, strict: float = 1e-4, solver_options: dict | None = None):
+                 fast: bool = True, strict: float = 1e-4, solver_options: dict | None = None,
+                 output_constraints: Sequence | None = None, soft: bool = True,
+                 slack_weight: float = 1e3):
         self.A, self.B, self.D = _vertices(vertices)
         nx, nu = self.A[0].shape[0], self.B[0].shape[1]
         if lyapunov not in LYAPUNOV:
@@ -248,6 +374,16 @@ class RobustMPC:
         self._Qh, self._Rh = _psd_sqrt(Q), _psd_sqrt(Su @ R @ Su)
         self.mu_d = disturbance_weight
         self.solver_options = dict(solver_options or {})
+        rows = [np.asarray(r, float).reshape(nx) for r, _ in output_constraints or []]
+        self.zmax = np.array([float(lim) for _, lim in output_constraints or []])
+        if not np.all(self.zmax > 0) or not np.all(np.isfinite(self.zmax)):
+            raise SettingError(f"output constraint limits must be > 0; got {self.zmax.tolist()}")
+        # each output normalized by its limit, so that the LMIs' bound is 1 (as for the input)
+        self.Cz = (np.array(rows).reshape(len(rows), nx) / self.zmax[:, None]
+                   if rows else np.zeros((0, nx)))
+        if not slack_weight > 0:
+            raise SettingError(f"slack_weight = {slack_weight} must be > 0")
+        self.soft, self.slack_weight = soft, slack_weight
         self._build()
         self.F = np.zeros((nu, nx))
         self.gamma = float("nan")
@@ -260,69 +396,17 @@ class RobustMPC:
 
     # ----- problem -------------------------------------------------------------------------
     def _build(self) -> None:
-        nx, nu = self.nx, self.nu
-        self._x = cp.Parameter(nx, name="d")
-        self._x.value = np.ones(nx)
-        self._ubound = cp.Parameter(nonneg=True, name="ubound")
-        self._ubound.value = 1.0
-        self._dscale = cp.Parameter(nonneg=True, name="dscale")
-        self._dscale.value = 1.0
-        self._eps = cp.Parameter(nonneg=True, name="strict")
-        self._eps.value = self.strict
-        self._g = cp.Variable(name="gamma")
-        self._X = cp.Variable((nx, nx), name="X")
-        self._Y = cp.Variable((nu, nx), name="Y")
-        self._Z = _SymVar(nu)
-        common = self.lyapunov == "common"
-        self._Msym = [_SymVar(nx)] if common else [_SymVar(nx) for _ in self.A]
-        if common:
-            X = self._Msym[0].expr
-            M, XX = [X] * len(self.A), 2 * X  # X + X^T with X = M symmetric
-        else:
-            M, X = [m.expr for m in self._Msym], self._X
-            XX = X + X.T
-        xcol = cp.reshape(self._x, (nx, 1), order="F")
-        cons = [self._g >= 0, cp.diag(self._Z.expr) <= self._ubound]
-        for kind, m in mpc_lmis(cp, xcol, self._g, X, XX, self._Y, M, self._Z.expr, self._An,
-                                self._Bn, self._Dn, self._Qh, self._Rh, self.mu_d,
-                                self._dscale, common):
-            if kind == "cost":
-                m = 0.5 * (m + m.T)
-            cons.append(m >> self._eps * np.eye(m.shape[0]))
-        self.problem = cp.Problem(cp.Minimize(self._g), cons)
-        self._compiled = (CompiledProblem(self.problem, [self._x, self._ubound, self._dscale],
-                                          {self._eps: self.strict}, self.solver_options)
-                          if self.fast else None)
+        self._hard = _Program(self, soft=False)
+        self._soft = _Program(self, soft=True) if len(self.zmax) and self.soft else None
+        self.problem = self._hard.problem
 
-    def _candidate_fast(self, d: np.ndarray, ubound: float, dscale: float) -> Candidate:
-        c = self._compiled
-        s = c.solve(np.r_[d, ubound, dscale])
-        Ms = [m.value_of(c.value(m.var, s.x)) for m in self._Msym]
-        X = Ms[0] if self.lyapunov == "common" else c.value(self._X, s.x)
-        return Candidate("Solved" in s.status and "Almost" not in s.status,
-                         "AlmostSolved" in s.status, float(c.value(self._g, s.x)), X,
-                         c.value(self._Y, s.x), Ms, self._Z.value_of(c.value(self._Z.var, s.x)),
-                         s.solver_time, s.iterations)
-
-    def _candidate_naive(self, d: np.ndarray, ubound: float, dscale: float) -> Candidate:
-        self._x.value, self._ubound.value, self._dscale.value = d, ubound, dscale
-        self._eps.value = self.strict
-        try:
-            self.problem.solve(solver=cp.CLARABEL)
-        except cp.SolverError:
-            return Candidate(False, False, np.nan, None, None, [], None)
-        if self._g.value is None:
-            return Candidate(False, False, np.nan, None, None, [], None)
-        Ms = [m.value_of(m.var.value) for m in self._Msym]
-        X = Ms[0] if self.lyapunov == "common" else self._X.value
-        stats = self.problem.solver_stats
-        st = self.problem.status
-        return Candidate(st == cp.OPTIMAL, st == cp.OPTIMAL_INACCURATE, float(self._g.value), X,
-                         self._Y.value, Ms, self._Z.value_of(self._Z.var.value),
-                         stats.solve_time or 0.0, stats.num_iters or 0)
+    def _zbound_at(self, sc: float, eps: float) -> np.ndarray:
+        """The bounds on ``(Z_o)_jj`` of the problem scaled to the unit state, the outputs
+        normalized by their limits: ``(1 - eps) / s^2``."""
+        return np.full(len(self.zmax), (1 - eps) / sc**2)
 
     def certificate_margin(self, d, g, X, Y, Ms, Z, ubound: float = 1.0,
-                           dscale: float = 1.0) -> float:
+                           dscale: float = 1.0, Zo=None, zbound=None) -> float:
         """:func:`~orftpc_cosim.control.lmi.certificate_margin` of a candidate of the scaled
         problem (see :meth:`design`).
 
@@ -332,11 +416,15 @@ class RobustMPC:
             The candidate (see :func:`~orftpc_cosim.control.lmi.certificate_margin`).
         ubound, dscale : float
             Input bound and disturbance scale of the scaled problem.
+        Zo, zbound : ndarray, optional
+            Output bound matrix and the output bounds (with outputs).
         """
         M = Ms * len(self.A) if self.lyapunov == "common" else Ms
+        nz = len(self.zmax)
         return certificate_margin(d, g, X, Y, M, Z, self._An, self._Bn, self._Dn, self._Qh,
                                   self._Rh, self.mu_d or 0.0, ubound, dscale,
-                                  self.lyapunov == "common")
+                                  self.lyapunov == "common", self.Cz if nz else None, Zo,
+                                  zbound)
 
     def design(self, x, inside: Sequence[np.ndarray] | None = None,
                strict: float | None = None) -> LMISolution:
@@ -372,37 +460,68 @@ class RobustMPC:
         if sc == 0:
             raise InfeasibleLMIError("robust MPC LMI: the state is zero; the problem is "
                                      "degenerate there (method.md 5.2)")
+        try:
+            return self._design(self._hard, xn, sc, inside, strict)
+        except InfeasibleLMIError:
+            if self._soft is None:
+                raise
+            return self._design(self._soft, xn, sc, inside, strict)
+
+    def _design(self, prog: _Program, xn: np.ndarray, sc: float, inside, strict) -> LMISolution:
         ub, ds = 1.0 / sc**2, 1.0 / sc
-        cons = list(self.problem.constraints)
+        cons = list(prog.problem.constraints)
         bounds = [np.asarray(b, float) / sc**2 for b in inside or []]
-        for m, bound in zip(self._Msym, bounds):
+        for m, bound in zip(prog.Msym, bounds):
             gap = bound - m.expr
-            cons.append(0.5 * (gap + gap.T) >> self._eps * np.eye(self.nx))
+            cons.append(0.5 * (gap + gap.T) >> prog.eps * np.eye(self.nx))
         eps = self.strict if strict is None else strict
-        self._x.value, self._dscale.value, self._eps.value = xn / sc, ds, eps
-        self._ubound.value = (1 - eps) * ub
-        problem = cp.Problem(self.problem.objective, cons)
+        prog.x.value, prog.dscale.value, prog.eps.value = xn / sc, ds, eps
+        prog.ubound.value = (1 - eps) * ub
+        zbound = self._zbound_at(sc, eps) if prog.zbound is not None else None
+        if zbound is not None:
+            prog.zbound.value = zbound
+        problem = cp.Problem(prog.problem.objective, cons)
+        what = "robust MPC LMI" + (" with the output limits" if zbound is not None else "")
         try:
             problem.solve(solver=cp.CLARABEL, **self.solver_options)
         except cp.SolverError as exc:
-            raise InfeasibleLMIError(f"robust MPC LMI: the solver failed ({exc}). "
+            raise InfeasibleLMIError(f"{what}: the solver failed ({exc}). "
                                      + self._hint(sc)) from None
         if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            raise InfeasibleLMIError(f"robust MPC LMI: solver status {problem.status}. "
+            raise InfeasibleLMIError(f"{what}: solver status {problem.status}. "
                                      + self._hint(sc))
-        Ms = [m.value_of(m.var.value) for m in self._Msym]
-        X = Ms[0] if self.lyapunov == "common" else self._X.value
-        Y, g = self._Y.value, float(self._g.value)
-        margin = self.certificate_margin(xn / sc, g, X, Y, Ms,
-                                         self._Z.value_of(self._Z.var.value), ub, ds)
-        for M, bound in zip(Ms, bounds):
+        c = prog.values(True, False)
+        margin = self.certificate_margin(xn / sc, c.gamma, c.X, c.Y, c.M, c.Z, ub, ds, c.Zo,
+                                         self._relaxed(zbound, c.sigma))
+        for M, bound in zip(c.M, bounds):
             margin = min(margin, float(np.min(np.linalg.eigvalsh(bound - M)))
                          / max(1.0, float(np.max(np.abs(bound)))))
         if margin < -CERTIFICATE_TOL:
-            raise InfeasibleLMIError(f"robust MPC LMI: certificate margin {margin:.3g} < "
+            raise InfeasibleLMIError(f"{what}: certificate margin {margin:.3g} < "
                                      f"-{CERTIFICATE_TOL:g}. " + self._hint(sc))
-        return LMISolution(gamma=g * sc**2, F=np.linalg.solve(X.T, Y.T).T,
-                           M=[sc**2 * M for M in Ms], margin=margin)
+        return LMISolution(gamma=c.gamma * sc**2, F=np.linalg.solve(c.X.T, c.Y.T).T,
+                           M=[sc**2 * M for M in c.M], margin=margin)
+
+    @staticmethod
+    def _relaxed(zbound: np.ndarray | None, sigma: np.ndarray | None) -> np.ndarray | None:
+        """The output bounds a candidate is certified against (bound plus slack)."""
+        if zbound is None:
+            return None
+        return zbound + (np.maximum(sigma, 0.0) if sigma is not None else 0.0)
+
+    def _certified_gain(self, c: Candidate, d: np.ndarray, sc: float,
+                        zbound: np.ndarray) -> np.ndarray | None:
+        """``Y X^-1`` of a candidate that passes the certificate check, else ``None``."""
+        if not (c.solved or c.almost) or c.X is None or not np.all(np.isfinite(c.X)):
+            return None
+        try:
+            Fn = np.linalg.solve(c.X.T, c.Y.T).T
+        except np.linalg.LinAlgError:
+            return None
+        margin = self.certificate_margin(d, c.gamma, c.X, c.Y, c.M, c.Z, 1.0 / sc**2, 1.0 / sc,
+                                         c.Zo, self._relaxed(zbound if len(zbound) else None,
+                                                             c.sigma))
+        return Fn if margin >= -CERTIFICATE_TOL else None
 
     def _scaled(self, x) -> tuple[np.ndarray, float]:
         xn = np.asarray(x, float).reshape(self.nx)
@@ -431,29 +550,28 @@ class RobustMPC:
         t0 = time.perf_counter()
         x = np.asarray(x, float).reshape(self.nx)
         xn, sc = self._scaled(x)
-        status, certified, solver_time, iters = "skipped", False, 0.0, 0
+        status, certified, solver_time, iters, slack = "skipped", False, 0.0, 0, 0.0
         if sc >= self.min_norm:
-            args = (xn / sc, (1 - self.strict) / sc**2, 1.0 / sc)
-            c = self._candidate_fast(*args) if self.fast else self._candidate_naive(*args)
-            solver_time, iters = c.solver_time, c.iterations
-            Fn = None
-            if (c.solved or c.almost) and c.X is not None and np.all(np.isfinite(c.X)):
-                try:
-                    Fn = np.linalg.solve(c.X.T, c.Y.T).T
-                except np.linalg.LinAlgError:
-                    Fn = None
-                certified = (Fn is not None
-                             and self.certificate_margin(xn / sc, c.gamma, c.X, c.Y, c.M, c.Z,
-                                                         1.0 / sc**2, 1.0 / sc)
-                             >= -CERTIFICATE_TOL)
-            if certified:
-                self.F = np.diag(self.umax) @ Fn
-                self.gamma = c.gamma * sc**2
-                status = "optimal" if c.solved else "inaccurate"
-            else:
-                status = "failed"
+            status = "failed"
+            zbound = self._zbound_at(sc, self.strict)
+            args = (xn / sc, (1 - self.strict) / sc**2, 1.0 / sc, zbound)
+            for prog in (self._hard, self._soft):  # the soft bounds only where hard ones fail
+                if prog is None:
+                    break
+                c = prog.candidate_fast(*args) if self.fast else prog.candidate_naive(*args)
+                solver_time, iters = solver_time + c.solver_time, iters + c.iterations
+                Fn = self._certified_gain(c, xn / sc, sc, zbound)
+                if Fn is not None:
+                    certified = True
+                    self.F = np.diag(self.umax) @ Fn
+                    self.gamma = c.gamma * sc**2
+                    status = "optimal" if c.solved else "inaccurate"
+                    if c.sigma is not None:  # the certified bound, in the outputs' units
+                        bound = np.sqrt(np.maximum(c.Zo.diagonal(), 0.0)) * sc * self.zmax
+                        slack = float(np.max(np.maximum(bound - self.zmax, 0.0)))
+                    break
         self.counts[status] += 1
         u = np.clip(self.F @ x, -self.umax, self.umax)
         return MPCSolution(u=u, F=self.F.copy(), gamma=self.gamma, status=status,
                            solve_time=time.perf_counter() - t0, solver_time=solver_time,
-                           iterations=iters, certified=certified)
+                           iterations=iters, certified=certified, slack=slack)

@@ -1,0 +1,91 @@
+"""Output (stroke) constraints in the robust MPC (Kothare et al. 1996, section 4.2.2) against
+independent checks: the closed-form one-step bound over the certified ellipsoid, simulated
+trajectories, the exact-penalty property of the soft form."""
+
+import numpy as np
+import pytest
+
+from orftpc_cosim.control.offline import OfflineRobustMPC, geometric_states
+from orftpc_cosim.control.online import RobustMPC
+from orftpc_cosim.errors import InfeasibleLMIError
+from orftpc_cosim.model.lpv import QUARTER_CAR_SX, quarter_car_lpv
+from orftpc_cosim.model.quarter_car import QuarterCarParameters
+
+SX = np.array(QUARTER_CAR_SX)
+MODEL = quarter_car_lpv(QuarterCarParameters(), 0.01).normalized(SX, [1500.0], [1.0], [1.0, 1.0])
+VERTS = list(zip(MODEL.A, MODEL.B))
+STROKE = np.array([0.0, 0.0, 1.0, 0.0]) * SX  # z = x3 [m] from the normalized state
+Q, R = 115.0 * np.eye(4), np.array([[15.0]])
+
+
+def mpc(limit, lyapunov="common", soft=False, **kw):
+    return RobustMPC(VERTS, Q, R, 1.0, lyapunov=lyapunov, soft=soft,
+                     output_constraints=[(STROKE, limit)], **kw)
+
+
+@pytest.mark.parametrize("lyapunov", ["common", "parameter-dependent"])
+def test_the_certified_one_step_stroke_bound_holds_on_every_vertex(lyapunov):
+    """z_max^2 >= C_z A_cl M_r A_cl^T C_z^T for each vertex (closed form of the largest
+    one-step stroke over the certified ellipsoid), and the bound is active: without the
+    constraint the same state's gain exceeds it."""
+    x = np.array([-0.01, 0.4, -0.015, 0.15]) / SX
+    limit = 0.025
+    sol = mpc(limit, lyapunov).design(x)
+    M = sol.M * 2 if lyapunov == "common" else sol.M
+    worst = 0.0
+    for r, (A, B) in enumerate(VERTS):
+        Acl = A + B @ sol.F
+        worst = max(worst, float(STROKE @ Acl @ M[r] @ Acl.T @ STROKE))
+    assert worst <= limit**2 * (1 + 1e-6)
+    free = RobustMPC(VERTS, Q, R, 1.0, lyapunov=lyapunov).design(x)
+    Mf = free.M * 2 if lyapunov == "common" else free.M
+    unconstrained = max(float(STROKE @ (A + B @ free.F) @ Mf[r] @ (A + B @ free.F).T @ STROKE)
+                        for r, (A, B) in enumerate(VERTS))
+    assert unconstrained > limit**2
+
+
+def test_simulated_trajectories_from_the_ellipsoid_keep_the_stroke_limit():
+    """States on the certified ellipsoid's boundary, the gain held, the vertex drawn at random
+    at every step: the stroke never exceeds the limit, the state never leaves the set."""
+    x = np.array([-0.01, 0.4, -0.015, 0.15]) / SX
+    limit = 0.025
+    sol = mpc(limit).design(x)
+    P = np.linalg.inv(sol.M[0])
+    rng = np.random.default_rng(4)
+    L = np.linalg.cholesky(sol.M[0])
+    for _ in range(200):
+        v = rng.standard_normal(4)
+        xk = L @ (v / np.linalg.norm(v))  # x' P x = 1
+        for _ in range(100):
+            A, B = VERTS[rng.integers(2)]
+            xk = (A + B @ sol.F) @ xk
+            assert abs(STROKE @ xk) <= limit * (1 + 1e-6)
+            assert xk @ P @ xk <= 1 + 1e-6
+
+
+@pytest.mark.parametrize("lyapunov", ["common", "parameter-dependent"])
+def test_the_soft_form_has_zero_slack_where_the_hard_form_is_feasible(lyapunov):
+    x = np.array([-0.01, 0.4, -0.015, 0.15]) / SX
+    hard = mpc(0.025, lyapunov).solve(x)
+    soft_mpc = mpc(0.025, lyapunov, soft=True)
+    soft = soft_mpc.solve(x)
+    assert hard.certified and soft.certified
+    assert soft.slack == 0.0
+    assert soft.gamma == pytest.approx(hard.gamma, rel=1e-4)
+    np.testing.assert_allclose(soft.F, hard.F, rtol=1e-3, atol=1e-6)
+
+
+def test_where_the_limit_cannot_hold_the_hard_form_fails_and_the_soft_form_relaxes():
+    """A stroke of 3 cm moving at 1 m/s against a 1 cm limit: no gain keeps it."""
+    x = np.array([0.0, -1.0, 0.03, 1.0]) / SX
+    hard = mpc(0.01).solve(x)
+    assert hard.status == "failed" and not hard.certified
+    soft = mpc(0.01, soft=True).solve(x)
+    assert soft.certified and soft.slack > 0.005
+
+
+def test_an_infeasible_hard_limit_is_a_named_error_at_design_time():
+    x1 = np.array([-0.025, 0.94, -0.052, 0.2]) / SX
+    with pytest.raises(InfeasibleLMIError, match="level 1"):
+        OfflineRobustMPC(VERTS, Q, R, 1.0, geometric_states(x1, 3, 0.8),
+                         output_constraints=[(STROKE, 0.005)], soft=False)
