@@ -68,7 +68,11 @@ class OfflineRobustMPC:
     Parameters
     ----------
     vertices, Q, R, umax, lyapunov, disturbance_weight, solver_options
-        As for :class:`~orftpc_cosim.mpc.RobustMPC`.
+        As for :class:`~orftpc_cosim.control.online.RobustMPC`.
+    output_constraints, soft, slack_weight
+        Output (stroke) constraints, as for :class:`~orftpc_cosim.control.online.RobustMPC`:
+        every level's certified ellipsoid keeps them (the soft form relaxes a level only
+        where the hard one has no certified solution).
     strict : float
         Tightening of the LMIs (``RobustMPC``'s ``strict``); a level whose certificate check
         fails is designed again with 10 and then 100 times more.
@@ -93,7 +97,7 @@ class OfflineRobustMPC:
     Raises
     ------
     DimensionError
-        As :class:`~orftpc_cosim.mpc.RobustMPC`, and for states of the wrong shape.
+        As :class:`~orftpc_cosim.control.online.RobustMPC`, and for states of the wrong shape.
     InfeasibleLMIError
         When the first level cannot be designed (names its state).
     """
@@ -191,7 +195,7 @@ class OfflineRobustMPC:
 
     def solve(self, x) -> MPCSolution:
         """The control at state ``x``: same result type as
-        :meth:`RobustMPC.solve <orftpc_cosim.mpc.RobustMPC.solve>`.
+        :meth:`RobustMPC.solve <orftpc_cosim.control.online.RobustMPC.solve>`.
 
         Status ``"optimal"`` inside the outermost level set, ``"outside"`` beyond it (the
         outermost gain is applied with no guarantee; ``u`` is clipped to ``umax``).
