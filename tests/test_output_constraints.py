@@ -89,3 +89,45 @@ def test_an_infeasible_hard_limit_is_a_named_error_at_design_time():
     with pytest.raises(InfeasibleLMIError, match="level 1"):
         OfflineRobustMPC(VERTS, Q, R, 1.0, geometric_states(x1, 3, 0.8),
                          output_constraints=[(STROKE, 0.005)], soft=False)
+
+
+def test_small_bump_keeps_the_stroke_inside_the_limit_at_every_sample(tmp_path):
+    """examples/paper_small_bump.toml: passive stays just inside 0.04 m, the hard stroke
+    constraint is feasible throughout, and the controlled suspension keeps |x3| < 0.04 m."""
+    import json
+
+    import pandas as pd
+
+    from orftpc_cosim.app.cli import main
+
+    assert main(["run", "examples/paper_small_bump.toml", "--out", str(tmp_path), "--quiet",
+                 "--no-figures", "--variant", "passive", "--variant",
+                 "dynamic_fault_offline"]) == 0
+    m = json.loads((tmp_path / "metrics.json").read_text())["variants"]
+    assert 0.035 < m["passive"]["susp_defl_max"] < 0.04
+    off = m["dynamic_fault_offline"]
+    assert off["stroke_violations"] == 0 and off["output_slack_samples"] == 0
+    assert off["body_acc_rms"] < 0.8 * m["passive"]["body_acc_rms"]
+    tr = pd.read_csv(tmp_path / "variants" / "dynamic_fault_offline" / "trace.csv")
+    assert tr["plant.x3"].abs().max() < 0.04
+    assert (tr["controller.output_slack"] == 0).all()
+
+
+def test_stroke_and_output_constraint_settings_are_checked():
+    from orftpc_cosim.blocks.settings import ORFTPCSettings
+
+    s = ORFTPCSettings(stroke_limit=0.04, output_constraints=[{"state": "x1", "limit": 0.02},
+                                                              {"row": [0, 1, 0, 0],
+                                                               "limit": 1.0}])
+    assert s.problems() == []
+    assert s.output_rows() == [([0.0, 0.0, 1.0, 0.0], 0.04), ([1.0, 0.0, 0.0, 0.0], 0.02),
+                               ([0, 1, 0, 0], 1.0)]
+    bad = ORFTPCSettings(stroke_limit=-1.0, output_form="loose",
+                         output_constraints=[{"state": "x9", "limit": 0.1}, {"row": [1, 2]},
+                                             {"row": [0, 0, 0, 0], "limit": 1.0},
+                                             {"state": "x1", "limit": 0.0}]).problems()
+    text = "\n".join(bad)
+    for expected in ("stroke_limit = -1.0", "output_form = 'loose'", "state = 'x9' is unknown",
+                     "output_constraints[1]", "output_constraints[2].row",
+                     "output_constraints[3].limit"):
+        assert expected in text

@@ -205,6 +205,10 @@ def run_scenario(scn: Scenario, out: Path | None, base: Path, progress=None,
                      solve_time_p95_ms=float(np.percentile(st, 95) * 1e3))
             if ctrl.design is not None:
                 m.update(observer_gamma=ctrl.design.gamma, observer_margin=ctrl.design.margin)
+            if ctrl.constrained:
+                slack = np.asarray(ctrl.slacks)
+                m.update(output_slack_samples=int(np.sum(slack > 0)),
+                         output_slack_max=float(slack.max(initial=0.0)))
         res.metrics[v.name] = m
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from master import PythonSlave
+from master.component import Port
 from orftpc_cosim.blocks.settings import ORFTPCSettings
 from orftpc_cosim.control.lqr import lqr_gain
 from orftpc_cosim.control.offline import OfflineRobustMPC, geometric_states
@@ -90,7 +91,9 @@ class ORFTPCController(PythonSlave):
 
     Inputs ``y_f[1..ny]`` (``x[1..nx]`` for ``true-state``), ``w`` with preview. Outputs ``u``
     and the diagnostics ``mpc_status`` (:data:`~orftpc_cosim.control.online.STATUS_CODES`),
-    ``gamma`` (0 until the first certified solve), ``rho[r]``, ``xhat[i]``, ``fhat[j]``.
+    ``gamma`` (0 until the first certified solve), ``rho[r]``, ``xhat[i]``, ``fhat[j]``, and
+    with output constraints ``output_slack`` [m] (how far the certified bound of the sample's
+    gain lies beyond its limit; 0 when it holds).
     Solve times go to :attr:`solve_times` (for the metrics, never the trace).
 
     Parameters
@@ -140,20 +143,30 @@ class ORFTPCController(PythonSlave):
             self.observer = cls(self.model, self.design.L, preview=settings.preview)
         n = self.model
         args = (list(zip(n.A, n.B, n.D)), settings.Q * np.eye(nx), settings.R * np.eye(n.nu), 1.0)
+        # output rows in SI act on x = Sx x_n: in the model's coordinates, row Sx
+        outputs = [(np.asarray(row, float) @ n.Sx, limit) for row, limit in settings.output_rows()]
+        extra = dict(output_constraints=outputs, soft=settings.output_form == "soft",
+                     slack_weight=settings.slack_weight) if outputs else {}
         if settings.mpc == "offline":
             x1 = np.linalg.solve(n.Sx, np.asarray(settings.offline_state, float))
             self.mpc = OfflineRobustMPC(
                 *args, geometric_states(x1, settings.offline_levels, settings.offline_ratio),
-                lyapunov=settings.lyapunov, disturbance_weight=settings.disturbance_weight)
+                lyapunov=settings.lyapunov, disturbance_weight=settings.disturbance_weight,
+                **extra)
         else:
             self.mpc = RobustMPC(*args, lyapunov=settings.lyapunov,
                                  disturbance_weight=settings.disturbance_weight,
-                                 fast=settings.fast)
-        self._out = dict.fromkeys(outputs, 0.0)
+                                 fast=settings.fast, **extra)
+        self.constrained = bool(outputs)
+        if self.constrained:
+            self.outputs["output_slack"] = Port("output_slack", unit="m")
+        self._out = dict.fromkeys(self.outputs, 0.0)
         self._applied: tuple[np.ndarray, np.ndarray] | None = None  # u_n, w of the last sample
         #: Wall time of every MPC solve [s]: for the metrics, never the trace (a seeded run's
         #: trace is reproducible byte for byte).
         self.solve_times: list[float] = []
+        #: How far beyond its limit each sample's certified output bound lies (soft form).
+        self.slacks: list[float] = []
 
     def set_inputs(self, values) -> None:
         """The measurements of a sample: run :meth:`make_step` on them."""
@@ -174,6 +187,7 @@ class ORFTPCController(PythonSlave):
             xn, fn, rho = est.x, est.f, est.rho
         sol = self.mpc.solve(xn)
         self.solve_times.append(sol.solve_time)
+        self.slacks.append(sol.slack)
         self._applied = (sol.u, w)
         out = {"u": float(sol.u[0]) * float(m.Su[0, 0]),
                "mpc_status": float(STATUS_CODES[sol.status]),
@@ -181,6 +195,8 @@ class ORFTPCController(PythonSlave):
         out.update({f"rho[{r + 1}]": float(v) for r, v in enumerate(rho)})
         out.update({f"xhat[{i + 1}]": float(v) for i, v in enumerate(m.Sx @ xn)})
         out.update({f"fhat[{j + 1}]": float(v) for j, v in enumerate(m.Sy @ fn)})
+        if self.constrained:
+            out["output_slack"] = self.slacks[-1]
         return out
 
     def get_outputs(self) -> dict[str, float]:

@@ -14,6 +14,7 @@ from orftpc_cosim.estimation.design import ObserverWeights
 from orftpc_cosim.model.lpv import QUARTER_CAR_SX
 
 OBSERVERS = ("descriptor", "dynamic-fault", "true-state")
+STATES = ("x1", "x2", "x3", "x4")
 MPC_MODES = ("online", "offline")
 #: The largest weight a setting takes: beyond it the normalized LMIs cannot be posed.
 LARGEST = 1e12
@@ -63,6 +64,26 @@ class ORFTPCSettings:
     """Number of offline levels."""
     offline_ratio: float = 0.8
     """Size ratio of consecutive offline levels, in ``(0, 1)``."""
+    stroke_limit: float | None = None
+    """Suspension stroke limit [m]: ``|x3| <= stroke_limit`` becomes a constraint of the MPC
+    (Kothare's output constraint), beside the actuator limit; ``None``: none."""
+    output_constraints: list | None = None
+    """Other constrained outputs, for other plants: tables ``{ row = [c1, c2, c3, c4],
+    limit = z_max }`` (``|row . x| <= z_max``, SI units) or ``{ state = "x3", limit = ... }``."""
+    output_form: str = "soft"
+    """``"soft"``: where the output limits cannot be certified the MPC relaxes them as little
+    as it can (the slack is recorded); ``"hard"``: such a sample keeps the last gain."""
+    slack_weight: float = 1e3
+    """Weight of the slack of the soft output limits."""
+
+    def output_rows(self) -> list[tuple[list[float], float]]:
+        """Every output constraint as ``(row, limit)`` in SI units: the stroke limit first."""
+        rows = [([0.0, 0.0, 1.0, 0.0], self.stroke_limit)] if self.stroke_limit is not None \
+            else []
+        for c in self.output_constraints or []:
+            row = c.get("row") if "row" in c else [float(s == c.get("state")) for s in STATES]
+            rows.append((list(row), c.get("limit")))
+        return rows
 
     def observer_weights(self) -> ObserverWeights:
         """The observer LMI's weights (:func:`~orftpc_cosim.estimation.design.design_observer`)."""
@@ -115,7 +136,39 @@ class ORFTPCSettings:
              "an integer in [1, 1000]")
         need("offline_ratio", _finite(self.offline_ratio) and 0 < self.offline_ratio < 1,
              "a number in (0, 1)")
+        need("stroke_limit", self.stroke_limit is None or positive(self.stroke_limit),
+             "a number > 0 [m] or absent")
+        need("output_form", self.output_form in ("soft", "hard"), "'soft' or 'hard'")
+        need("slack_weight", positive(self.slack_weight), f"a number in (0, {LARGEST:g}]")
+        out += _output_problems(self.output_constraints)
         return out
+
+
+def _output_problems(constraints) -> list[str]:
+    """Every problem of the ``output_constraints`` tables."""
+    if constraints is None:
+        return []
+    if not isinstance(constraints, list):
+        return [f"controller output_constraints = {constraints!r} is invalid; expected a list "
+                "of tables"]
+    out = []
+    for i, c in enumerate(constraints):
+        where = f"controller output_constraints[{i}]"
+        if not isinstance(c, dict) or set(c) - {"row", "state", "limit"} \
+                or ("row" in c) == ("state" in c) or "limit" not in c:
+            out.append(f"{where} = {c!r} is invalid; expected {{ row = [4 numbers] or state = "
+                       "'x1'..'x4', limit = z_max }")
+            continue
+        if "row" in c and not (isinstance(c["row"], list) and len(c["row"]) == 4
+                               and all(_finite(v) for v in c["row"]) and any(c["row"])):
+            out.append(f"{where}.row = {c['row']!r} is invalid; expected 4 finite numbers, not "
+                       "all zero")
+        if "state" in c and c["state"] not in STATES:
+            out.append(f"{where}.state = {c['state']!r} is unknown; expected one of "
+                       f"{list(STATES)}")
+        if not (_finite(c["limit"]) and c["limit"] > 0):
+            out.append(f"{where}.limit = {c['limit']!r} is invalid; expected a number > 0")
+    return out
 
 
 def _finite(x) -> bool:

@@ -213,4 +213,5 @@ class OfflineRobustMPC:
         self.counts[status] += 1
         u = np.clip(self.F @ np.asarray(x, float).reshape(self.nx), -self.umax, self.umax)
         return MPCSolution(u=u, F=self.F.copy(), gamma=self.gamma, status=status,
-                           solve_time=time.perf_counter() - t0, certified=i >= 0)
+                           solve_time=time.perf_counter() - t0, certified=i >= 0,
+                           slack=self.levels[max(i, 0)].slack)

@@ -94,12 +94,15 @@ class LMISolution:
         ``{x : x^T M_r^-1 x <= 1 for all r}`` is invariant under ``F`` and ``|F x| <= 1`` on it.
     margin : float
         :func:`~orftpc_cosim.control.lmi.certificate_margin` at the solution.
+    slack : float
+        How far its certified output bound lies beyond the limit (soft form), else 0.
     """
 
     gamma: float
     F: np.ndarray
     M: list
     margin: float
+    slack: float = 0.0
 
 
 @dataclass
@@ -500,7 +503,16 @@ class RobustMPC:
             raise InfeasibleLMIError(f"{what}: certificate margin {margin:.3g} < "
                                      f"-{CERTIFICATE_TOL:g}. " + self._hint(sc))
         return LMISolution(gamma=c.gamma * sc**2, F=np.linalg.solve(c.X.T, c.Y.T).T,
-                           M=[sc**2 * M for M in c.M], margin=margin)
+                           M=[sc**2 * M for M in c.M], margin=margin,
+                           slack=self._slack(c, sc))
+
+    def _slack(self, c: Candidate, sc: float) -> float:
+        """How far a soft candidate's certified output bound lies beyond the limit [output
+        units]; 0 for a hard one."""
+        if c.sigma is None:
+            return 0.0
+        bound = np.sqrt(np.maximum(c.Zo.diagonal(), 0.0)) * sc * self.zmax
+        return float(np.max(np.maximum(bound - self.zmax, 0.0)))
 
     @staticmethod
     def _relaxed(zbound: np.ndarray | None, sigma: np.ndarray | None) -> np.ndarray | None:
@@ -566,9 +578,7 @@ class RobustMPC:
                     self.F = np.diag(self.umax) @ Fn
                     self.gamma = c.gamma * sc**2
                     status = "optimal" if c.solved else "inaccurate"
-                    if c.sigma is not None:  # the certified bound, in the outputs' units
-                        bound = np.sqrt(np.maximum(c.Zo.diagonal(), 0.0)) * sc * self.zmax
-                        slack = float(np.max(np.maximum(bound - self.zmax, 0.0)))
+                    slack = self._slack(c, sc)
                     break
         self.counts[status] += 1
         u = np.clip(self.F @ x, -self.umax, self.umax)
