@@ -26,8 +26,9 @@ LOCK = ".lock"
 
 @contextmanager
 def claimed(out: str | os.PathLike, outputs: list[str], overwrite: bool = False,
-            option: str = "--out") -> Iterator[Path]:
-    """Lock ``out`` for this run and clear the previous run's ``outputs`` (glob patterns).
+            option: str = "--out", resume: bool = False) -> Iterator[Path]:
+    """Lock ``out`` for this run and clear the previous run's ``outputs`` (glob patterns);
+    with ``resume``, keep them (a command that continues its previous run).
 
     Raises
     ------
@@ -67,6 +68,8 @@ def claimed(out: str | os.PathLike, outputs: list[str], overwrite: bool = False,
             raise ConfigurationError(f"{option} {str(path)!r} holds files this command did not "
                                      f"write ({', '.join(foreign[:5])}); expected an empty "
                                      "folder or a previous run's")
+        if resume:
+            ours = []
         if ours and not overwrite:
             raise ConfigurationError(f"{option} {str(path)!r} holds a previous run "
                                      f"({', '.join(ours[:5])}); pass --overwrite to replace it")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -50,6 +51,41 @@ def _report(args: argparse.Namespace, scn, res, out: Path) -> None:
         figs = plot_all(res.traces, out, umax, scn.zmax, metric_columns(scn))
         print("figures: " + ", ".join(str(p) for p in figs))
     print(f"trace: {out / 'trace.csv'}\nmetrics: {out / 'metrics.json'}")
+
+
+#: What ``campaign`` writes into its folder (kept: a rerun continues the campaign).
+CAMPAIGN_OUTPUTS = ["results.parquet", "points", "runs.log", "traces", "*.png"]
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    from master.outdir import claimed
+    from orftpc_cosim.app.campaign import done_keys, load_campaign, run_campaign, tasks_of
+    from orftpc_cosim.app.report import campaign_report
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers {args.workers} is invalid; expected >= 1")
+    campaign = load_campaign(args.campaign)
+    with claimed(args.out, CAMPAIGN_OUTPUTS, resume=True) as out:
+        keys = {t.key for t in tasks_of(campaign, out)}
+        done = len(keys & done_keys(out))
+        engine = f"Dask scheduler {args.scheduler}" if args.scheduler else \
+            f"{args.workers or os.cpu_count()} worker process(es)"
+        print(f"campaign {args.campaign}: {len(keys)} points x {len(campaign.variants)} "
+              f"variants, {done} done before, on {engine}; writing to {out}/")
+        df = run_campaign(campaign, out, args.workers, args.scheduler, args.traces,
+                          progress=False if args.quiet else None)
+        failed = int(df["key"][df["error"] != ""].nunique()) if len(df) else 0
+        print(f"{df['key'].nunique() if len(df) else 0} points, {failed} failed; results: "
+              f"{out / 'results.parquet'}")
+        print(campaign_report(out, draw=not args.no_figures))
+    return 0
+
+
+def _campaign_report(args: argparse.Namespace) -> int:
+    from orftpc_cosim.app.report import campaign_report
+
+    print(campaign_report(Path(args.dir), draw=not args.no_figures))
+    return 0
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -98,6 +134,25 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--overwrite", action="store_true",
                    help="replace the previous run in DIR (refused without it)")
     p.set_defaults(func=_run)
+    c = sub.add_parser("campaign", help="run a robustness campaign (sweeps of scenarios)",
+                       description="Run every point of a campaign file (base scenario, sweep "
+                                   "axes, variants) on a process pool or a Dask cluster; write "
+                                   "DIR/results.parquet. Rerunning runs only missing points.")
+    c.add_argument("campaign", help="campaign TOML file (see examples/robustness.toml)")
+    c.add_argument("--out", required=True, metavar="DIR", help="campaign folder")
+    c.add_argument("--workers", type=int, help="worker processes (default: the cores)")
+    c.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on this dask.distributed scheduler (tcp://HOST:PORT)")
+    c.add_argument("--traces", action="store_true", help="keep every point's traces")
+    c.add_argument("--no-figures", action="store_true", help="skip the figures")
+    c.add_argument("--quiet", action="store_true", help="no progress bar")
+    c.set_defaults(func=_campaign)
+    r = sub.add_parser("campaign-report", help="summary and figures of a campaign folder",
+                       description="Print the summary table of DIR/results.parquet and draw "
+                                   "its figures into DIR.")
+    r.add_argument("dir", help="campaign folder")
+    r.add_argument("--no-figures", action="store_true", help="skip the figures")
+    r.set_defaults(func=_campaign_report)
     b = sub.add_parser("build-fmus", help="build the shipped plant FMUs",
                        description="Build QuarterCar.fmu (and LinearQuarterCar.fmu) into DIR.")
     b.add_argument("--out", required=True, metavar="DIR", help="output folder")

@@ -1,0 +1,172 @@
+"""The report of a robustness campaign: a summary table per variant and the figures a
+robustness study shows.
+
+The reduction of a variant at a point is its body-acceleration RMS against the passive
+suspension's at the same point: ``rms / rms_passive - 1`` (negative is better). Figures:
+``reduction_vs_<axis>.png`` (median over the other axes, one line per variant),
+``heatmap.png`` (the first two axes, one panel per variant) and ``distribution.png`` (the
+reductions of every point, per variant).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from orftpc_cosim.errors import ScenarioError  # noqa: E402
+
+
+def reductions(df: pd.DataFrame) -> pd.DataFrame:
+    """Every non-passive row with its ``reduction`` against passive at the same point.
+
+    Parameters
+    ----------
+    df : DataFrame
+        ``results.parquet``.
+    """
+    ok = df[df["error"] == ""] if "error" in df else df
+    passive = ok[ok["variant"] == "passive"].set_index("key")["body_acc_rms"]
+    active = ok[ok["variant"] != "passive"].copy()
+    active["reduction"] = active["body_acc_rms"].to_numpy() / \
+        passive.reindex(active["key"]).to_numpy() - 1.0
+    return active
+
+
+def summary(df: pd.DataFrame) -> str:
+    """The summary table: per variant, points, failures, median and worst reduction, the
+    fraction of points worse than passive, stroke violations (median, worst) and |u| max.
+
+    Parameters
+    ----------
+    df : DataFrame
+        ``results.parquet``.
+    """
+    if "passive" not in set(df["variant"]):
+        raise ScenarioError("the campaign has no 'passive' variant to compare with; add it "
+                            "to its variants")
+    red = reductions(df)
+    lines = [f"{'variant':<28}{'points':>7}{'failed':>7}{'median':>8}{'worst':>8}"
+             f"{'worse':>7}{'viol med':>9}{'viol max':>9}{'|u| max':>9}",
+             "-" * 92]
+    for name, rows in df.groupby("variant", sort=False):
+        failed = int((rows["error"] != "").sum()) if "error" in rows else 0
+        good = rows[rows["error"] == ""] if "error" in rows else rows
+        viol = good["stroke_violations"] if "stroke_violations" in good else pd.Series([])
+        umax = good["u_max"].max() if "u_max" in good and len(good) else float("nan")
+        if name == "passive":
+            cells = f"{'':>8}{'':>8}{'':>7}"
+        else:
+            r = red[red["variant"] == name]["reduction"].dropna()
+            cells = (f"{100 * r.median():+7.0f}%{100 * r.max():+7.0f}%"
+                     f"{100 * (r > 0).mean():6.0f}%" if len(r) else f"{'':>8}{'':>8}{'':>7}")
+        lines.append(f"{name:<28}{len(rows):>7}{failed:>7}{cells}"
+                     f"{viol.median() if len(viol) else float('nan'):9.0f}"
+                     f"{viol.max() if len(viol) else float('nan'):9.0f}{umax:9.0f}")
+    lines.append("median/worst: body-acceleration RMS against passive at the same point; "
+                 "worse: the share of points where the variant is worse than passive")
+    return "\n".join(lines)
+
+
+def _axes(df: pd.DataFrame) -> list[str]:
+    return [c for c in df.columns if c.startswith("axis:")]
+
+
+def _file(name: str) -> str:
+    return re.sub(r"[^\w.-]", "_", name.removeprefix("axis:"))
+
+
+def figures(df: pd.DataFrame, out: Path) -> list[Path]:
+    """Draw the figures of the module docstring into ``out``; return their paths.
+
+    Parameters
+    ----------
+    df : DataFrame
+        ``results.parquet``.
+    out : Path
+        Folder.
+    """
+    red = reductions(df)
+    axes = _axes(df)
+    paths = []
+    for axis in axes:
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for name, rows in red.groupby("variant", sort=False):
+            m = rows.groupby(axis, sort=True)["reduction"].median()
+            ax.plot([str(v) for v in m.index], 100 * m.to_numpy(), "o-", label=name)
+        ax.axhline(0, color="k", lw=0.6)
+        ax.set_xlabel(axis.removeprefix("axis:"))
+        ax.set_ylabel("body acc. RMS vs passive [%]")
+        ax.set_title(f"Reduction against {axis.removeprefix('axis:')} (median over the rest)")
+        ax.legend(fontsize=8)
+        paths.append(_save(fig, out / f"reduction_vs_{_file(axis)}.png"))
+    variants = list(dict.fromkeys(red["variant"]))
+    if len(axes) >= 2 and variants:
+        a, b = axes[:2]
+        fig, panels = plt.subplots(1, len(variants), figsize=(4.5 * len(variants), 4),
+                                   squeeze=False)
+        for ax, name in zip(panels[0], variants):
+            grid = red[red["variant"] == name].pivot_table(index=a, columns=b,
+                                                            values="reduction",
+                                                            aggfunc="median")
+            im = ax.imshow(100 * grid.to_numpy(float), cmap="RdYlGn_r", aspect="auto",
+                           vmin=-60, vmax=60)
+            ax.set_xticks(range(len(grid.columns)), [str(v) for v in grid.columns])
+            ax.set_yticks(range(len(grid.index)), [str(v) for v in grid.index])
+            ax.set_xlabel(b.removeprefix("axis:"))
+            if ax is panels[0][0]:
+                ax.set_ylabel(a.removeprefix("axis:"))
+            ax.set_title(name, fontsize=9)
+            for (i, j), v in np.ndenumerate(100 * grid.to_numpy(float)):
+                ax.text(j, i, f"{v:+.0f}", ha="center", va="center", fontsize=8)
+        fig.colorbar(im, ax=panels[0].tolist(), label="body acc. RMS vs passive [%]")
+        paths.append(_save(fig, out / "heatmap.png", tight=False))
+    if variants:
+        fig, ax = plt.subplots(figsize=(7, 4))
+        data = [100 * red[red["variant"] == n]["reduction"].dropna().to_numpy() for n in variants]
+        ax.boxplot(data, tick_labels=variants)
+        ax.axhline(0, color="k", lw=0.6)
+        ax.set_ylabel("body acc. RMS vs passive [%]")
+        ax.set_title("Distribution over the points")
+        paths.append(_save(fig, out / "distribution.png"))
+    return paths
+
+
+def campaign_report(out: Path, draw: bool = True) -> str:
+    """The summary of ``out/results.parquet`` (and its figures, into ``out``).
+
+    Parameters
+    ----------
+    out : Path
+        The campaign folder.
+    draw : bool
+        Also draw the figures.
+
+    Raises
+    ------
+    ScenarioError
+        When the folder has no ``results.parquet``, or no passive variant.
+    """
+    path = Path(out) / "results.parquet"
+    if not path.is_file():
+        raise ScenarioError(f"{str(path)!r} does not exist; run the campaign first")
+    df = pd.read_parquet(path)
+    text = summary(df)
+    if draw:
+        figs = figures(df, Path(out))
+        text += "\nfigures: " + ", ".join(str(p) for p in figs)
+    return text
+
+
+def _save(fig, path: Path, tight: bool = True) -> Path:
+    if tight:
+        fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

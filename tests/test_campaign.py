@@ -1,0 +1,172 @@
+"""Robustness campaigns: the same rows on the process pool and on a Dask cluster, equal to
+single runs of the same points; resumed after a real signal; bad campaign files."""
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from orftpc_cosim.app.campaign import load_campaign, point_scenario, run_campaign
+from orftpc_cosim.app.cli import main as orftpc
+from orftpc_cosim.app.runner import run_scenario
+from orftpc_cosim.app.scenario import parse_scenario
+
+BASE = """
+[simulation]
+Ts = 0.01
+stop_time = {stop}
+[road]
+kind = "bump"
+[[faults]]
+kind = "sinusoid"
+sensor = 1
+amplitude = 0.35
+omega = 0.5
+offset = 0.4
+start = 0.3
+[controller]
+fault_increment = [10.0, 0.001]
+[[variants]]
+name = "passive"
+controller = "passive"
+[[variants]]
+name = "offline"
+observer = "dynamic-fault"
+mpc = "offline"
+lyapunov = "common"
+offline_state = [-0.025, 0.94, -0.052, 0.2]
+offline_levels = 3
+"""
+
+CAMPAIGN = """
+base = "base.toml"
+variants = ["passive", "offline"]
+[[axes]]
+key = "faults.0.amplitude"
+values = [0.1, 0.35]
+[[axes]]
+key = "plant.parameters.ms"
+range = { start = 900.0, stop = 1100.0, num = 3 }
+"""
+
+WALL = ("wall_time_s", "solve_time_median_ms", "solve_time_p95_ms")  # wall clock
+
+
+def write(tmp: Path, stop: float = 1.0, campaign: str = CAMPAIGN) -> Path:
+    (tmp / "base.toml").write_text(BASE.format(stop=stop))
+    (tmp / "c.toml").write_text(campaign)
+    return tmp / "c.toml"
+
+
+def comparable(df: pd.DataFrame) -> pd.DataFrame:
+    return df.drop(columns=list(WALL)).sort_values(["key", "variant"]).reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def pool_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("campaign")
+    c = load_campaign(write(tmp))
+    return c, run_campaign(c, tmp / "pool", workers=2, progress=False)
+
+
+def test_every_point_and_variant_has_a_row_equal_to_a_single_run(pool_run, tmp_path):
+    campaign, df = pool_run
+    assert len(df) == 6 * 2 and (df["error"] == "").all()
+    assert set(df["axis:plant.parameters.ms"]) == {900.0, 1000.0, 1100.0}
+    for point in campaign.points[:3]:  # single runs of the same points
+        scn = parse_scenario(point_scenario(campaign, point))
+        single = run_scenario(scn, None, campaign.base_dir, progress=False,
+                              variants=campaign.variants).metrics
+        rows = df[(df["axis:faults.0.amplitude"] == point["faults.0.amplitude"])
+                  & (df["axis:plant.parameters.ms"] == point["plant.parameters.ms"])]
+        for _, row in rows.iterrows():
+            m = single[row["variant"]]
+            for key in ("body_acc_rms", "body_acc_max", "susp_defl_max", "tire_defl_rms",
+                        "u_max", "stroke_violations"):
+                assert row[key] == m[key], (point, row["variant"], key)
+            if row["variant"] == "offline":
+                assert row["mpc_optimal"] == m["mpc_status_counts"]["optimal"]
+
+
+def test_a_dask_cluster_gives_the_same_rows(pool_run, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    campaign, df = pool_run
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        dask_df = run_campaign(campaign, tmp_path / "dask", scheduler=cluster.scheduler_address,
+                               progress=False)
+    pd.testing.assert_frame_equal(comparable(dask_df), comparable(df))
+
+
+def test_the_report_summarizes_and_draws(pool_run, capsys):
+    campaign, df = pool_run
+    folder = Path(campaign.source).parent / "pool"
+    assert orftpc(["campaign-report", str(folder)]) == 0
+    text = capsys.readouterr().out
+    line = next(r for r in text.splitlines() if r.startswith("offline"))
+    assert line.split()[1:3] == ["6", "0"]
+    red = df[df["variant"] == "offline"]["body_acc_rms"].to_numpy() / \
+        df[df["variant"] == "passive"]["body_acc_rms"].to_numpy() - 1
+    assert f"{100 * pd.Series(red).median():+.0f}%" in line
+    for name in ("heatmap.png", "distribution.png", "reduction_vs_faults.0.amplitude.png"):
+        assert (folder / name).stat().st_size > 1000
+
+
+def test_a_killed_campaign_resumes_without_running_a_point_twice(tmp_path):
+    path = write(tmp_path, stop=3.0, campaign=CAMPAIGN.replace("num = 3", "num = 4"))
+    cmd = [sys.executable, "-m", "orftpc_cosim.app.cli", "campaign", str(path), "--out",
+           str(tmp_path / "out"), "--workers", "2", "--quiet", "--no-figures"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    log = tmp_path / "out" / "runs.log"
+    end = time.monotonic() + 120
+    while not (log.exists() and len(log.read_text().split()) >= 2):
+        assert time.monotonic() < end and proc.poll() is None, proc.communicate()
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143 and "Traceback" not in err
+    first = log.read_text().split()
+    assert 2 <= len(first) < 8
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert f"{len(set(first))} done before" in done.stdout
+    runs = log.read_text().split()
+    assert len(runs) == len(set(runs)) == 8  # every point once, none twice
+    df = pd.read_parquet(tmp_path / "out" / "results.parquet")
+    assert df["key"].nunique() == 8 and len(df) == 16
+
+
+@pytest.mark.parametrize("campaign, message", [
+    (CAMPAIGN.replace("plant.parameters.ms", "plant.parameters.bogus"),
+     "unknown key plant.parameters.bogus"),
+    (CAMPAIGN.replace("values = [0.1, 0.35]", "values = []"), "values = [] is empty"),
+    (CAMPAIGN + 'combine = "zip"\n', "needs exactly one of 'values' and 'range'; got "
+                                     "['combine', 'key', 'range']"),  # TOML: in the last axis
+    ('combine = "zip"\n' + CAMPAIGN, "zipped axes have different lengths: faults.0.amplitude "
+                                     "has 2, plant.parameters.ms has 3"),
+    (CAMPAIGN.replace("faults.0.amplitude", "faults.3.amplitude"), "faults.3"),
+    (CAMPAIGN.replace('["passive", "offline"]', '["passive", "nope"]'), "'nope'"),
+    (CAMPAIGN.replace('base = "base.toml"', 'base = "missing.toml"'), "missing.toml"),
+    (CAMPAIGN.replace("values = [0.1, 0.35]", 'values = ["big", 0.35]'), "amplitude"),
+    (CAMPAIGN + "what = 1\n", "'what'"),
+    (CAMPAIGN.replace("num = 3", "num = 0"), "range"),
+])
+def test_bad_campaign_files_get_one_clear_message(tmp_path, capsys, campaign, message):
+    path = write(tmp_path, campaign=campaign)
+    assert orftpc(["campaign", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_an_unreachable_scheduler_is_one_clear_line(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    path = write(tmp_path)
+    assert orftpc(["campaign", str(path), "--out", str(tmp_path / "out"), "--quiet",
+                   "--scheduler", "tcp://127.0.0.1:9"]) == 1
+    err = capsys.readouterr().err
+    assert "--scheduler 'tcp://127.0.0.1:9' cannot be reached" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
