@@ -3,9 +3,13 @@ ratio), and on a Dask LocalCluster of 2 worker processes against the pool of 2.
 
 A campaign of 16 points (fault amplitude x body mass) of a 2-second version of the paper's
 scenario, passive and the dynamic-fault observer with the offline MPC. Every engine runs the
-same points into a fresh folder. Run: ``python benchmarks/campaign_scaling.py``.
+same points into a fresh folder. The pool's fork server (which imports the package once,
+for every pool after it) is started before the timing, so both pool figures are steady-state
+throughput; the Dask workers import the package on their first point, inside the timing.
+Run: ``python benchmarks/campaign_scaling.py``.
 """
 
+import multiprocessing
 import tempfile
 import time
 from pathlib import Path
@@ -34,7 +38,18 @@ def timed(campaign, out: Path, **engine) -> float:
     return len(campaign.points) / (time.perf_counter() - t0)
 
 
+def start_fork_server() -> None:
+    """Start the pool's fork server (as :func:`~orftpc_cosim.app.campaign.run_on_pool` sets
+    it up) before anything is timed."""
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["orftpc_cosim.app.runner"])
+    p = ctx.Process(target=int)
+    p.start()
+    p.join()
+
+
 def main() -> None:
+    start_fork_server()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         (tmp / "c.toml").write_text(CAMPAIGN)

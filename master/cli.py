@@ -11,8 +11,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from master.errors import InterruptError, MasterError
-from master.interrupt import signals_handled
+from master.errors import MasterError
+from master.interrupt import run_guarded
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -140,20 +140,8 @@ def main(argv: list[str] | None = None) -> int:
                                                  "suffix)")
     v.set_defaults(func=_convert)
     args = parser.parse_args(argv)
-    with signals_handled():
-        try:
-            return args.func(args)
-        except InterruptError as e:
-            where = f" at t={e.time:g}" if hasattr(e, "time") else ""
-            print(f"cosim: {e}{where}; the trace up to there is kept", file=sys.stderr)
-            return e.exit_code
-        except (MasterError, OSError, ValueError) as e:
-            print(f"cosim: error: {e}", file=sys.stderr)
-            return 1
-        except Exception as e:  # noqa: BLE001 - one line for anything, never a traceback
-            print(f"cosim: error: {type(e).__name__}: {e}", file=sys.stderr)
-            return 1
-
+    return run_guarded("cosim", lambda: args.func(args), (MasterError, OSError, ValueError),
+                       "the trace up to there is kept")
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -29,6 +29,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import multiprocessing
 import os
 import signal
 import sys
@@ -406,7 +407,11 @@ def run_on_pool(tasks: list[Task], workers: int) -> Iterator[list[dict]]:
     workers : int
         Processes.
     """
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
+    # forked from a fork server that started clean (no threads: a solver's thread pool in the
+    # parent, forked, can deadlock a child) with the package imported once
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["orftpc_cosim.app.runner"])
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint, mp_context=ctx)
     try:
         futures = [pool.submit(run_point, t) for t in tasks]
         for f in as_completed(futures):

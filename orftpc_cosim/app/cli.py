@@ -13,8 +13,8 @@ import sys
 import warnings
 from pathlib import Path
 
-from master.errors import InterruptError, MasterError
-from master.interrupt import signals_handled
+from master.errors import MasterError
+from master.interrupt import run_guarded
 from orftpc_cosim.errors import OrftpcError
 
 #: What ``run`` writes into its folder (and ``--overwrite`` replaces).
@@ -164,21 +164,9 @@ def main(argv: list[str] | None = None) -> int:
     s.set_defaults(func=_show)
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-    with signals_handled():
-        try:
-            return args.func(args)
-        except InterruptError as e:
-            where = f" at t={e.time:g}" if hasattr(e, "time") else ""
-            print(f"orftpc-cosim: {e}{where}; the traces up to there are kept, no "
-                  "metrics.json", file=sys.stderr)
-            return e.exit_code
-        except (OrftpcError, MasterError, OSError, ValueError) as e:
-            print(f"orftpc-cosim: error: {e}", file=sys.stderr)
-            return 1
-        except Exception as e:  # noqa: BLE001 - one line for anything, never a traceback
-            print(f"orftpc-cosim: error: {type(e).__name__}: {e}", file=sys.stderr)
-            return 1
-
+    return run_guarded("orftpc-cosim", lambda: args.func(args),
+                       (OrftpcError, MasterError, OSError, ValueError),
+                       "the traces up to there are kept, no metrics.json")
 
 if __name__ == "__main__":
     sys.exit(main())
