@@ -161,3 +161,17 @@ def test_bad_input_names_the_argument(args, match, error):
     kw.update(args)
     with pytest.raises(error, match=match):
         RobustMPC(**kw)
+
+
+@pytest.mark.parametrize("lyapunov, gamma", [("common", 9.7163e-3),
+                                             ("parameter-dependent", 9.6342e-3)])
+def test_kothare_1996_example_1_exactly(lyapunov, gamma):
+    """Kothare, Balakrishnan, Morari (1996), Example 1: the angular positioning system,
+    alpha in [0.1, 10], Q = diag(1, 0), R = 2e-5, umax = 2, x0 = [0.05, 0], no tightening:
+    gamma = 9.7163e-3 with a common Lyapunov matrix (the paper's value), 9.6342e-3 with
+    Mao's parameter-dependent one."""
+    verts = [(np.array([[1, 0.1], [0, 1 - 0.1 * a]]), np.array([[0.0], [0.0787]]))
+             for a in (0.1, 10.0)]
+    mpc = RobustMPC(verts, np.diag([1.0, 0.0]), np.array([[2e-5]]), 2.0, lyapunov=lyapunov,
+                    strict=0.0)
+    assert mpc.design(np.array([0.05, 0.0])).gamma == pytest.approx(gamma, rel=1e-5)
