@@ -2,8 +2,31 @@
 
 Built FMUs are build outputs: :func:`cached_fmu` builds one on first use into a cache keyed by
 the hash of its sources, and :func:`build_fmu` writes one to a folder of your choice.
+
+Names are imported on first use (the model tables without pythonfmu).
 """
 
-from fmu_models.build import FMU_SOURCES, build_fmu, cached_fmu
+from __future__ import annotations
 
-__all__ = ["FMU_SOURCES", "build_fmu", "cached_fmu"]
+import importlib
+
+#: Public name -> the module that defines it (imported on first use, PEP 562).
+_WHERE = {
+    "FMU_SOURCES": "fmu_models.build",
+    "build_fmu": "fmu_models.build",
+    "cached_fmu": "fmu_models.build",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        value = getattr(importlib.import_module(_WHERE[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))

@@ -2,13 +2,41 @@
 together with a fixed communication step (Jacobi or Gauss-Seidel).
 
 It knows nothing about any particular domain.
+
+Names are imported on first use, so that a Python slave loaded inside an FMU imports
+only :mod:`master.component` (no fmpy, no pandas).
 """
 
-from master.component import Component, Port, PythonSlave
-from master.cosim import Result, Settings, run
-from master.errors import ConfigurationError, FMUError, MasterError, StepError
-from master.fmu import load_fmu
-from master.system import System
+from __future__ import annotations
 
-__all__ = ["Component", "ConfigurationError", "FMUError", "MasterError", "Port", "PythonSlave",
-           "Result", "Settings", "StepError", "System", "load_fmu", "run"]
+import importlib
+
+#: Public name -> the module that defines it (imported on first use, PEP 562).
+_WHERE = {
+    "Component": "master.component",
+    "ConfigurationError": "master.errors",
+    "FMUError": "master.errors",
+    "MasterError": "master.errors",
+    "Port": "master.component",
+    "PythonSlave": "master.component",
+    "Result": "master.cosim",
+    "Settings": "master.cosim",
+    "StepError": "master.errors",
+    "System": "master.system",
+    "load_fmu": "master.fmu",
+    "run": "master.cosim",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        value = getattr(importlib.import_module(_WHERE[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))

@@ -11,51 +11,82 @@ The package follows the loop, one subpackage per role:
 - :mod:`orftpc_cosim.app`: scenarios, the runner, metrics, figures and the CLI.
 
 What a user imports is re-exported here (``__all__``).
+
+Names are imported on first use: an exported FMU that loads a designed controller imports
+only what that controller needs (numpy and scipy for the offline MPC; cvxpy for the online
+one).
 """
 
-from orftpc_cosim.app.metrics import compute_metrics, table2
-from orftpc_cosim.app.runner import ScenarioResult, build_system, build_systems, run_scenario
-from orftpc_cosim.app.scenario import Scenario, Variant, load_scenario, parse_scenario
-from orftpc_cosim.blocks.controller import ORFTPCController, Passive, StateFeedbackLQR
-from orftpc_cosim.blocks.faults import (
-    FAULT_KINDS,
-    Bias,
-    Drift,
-    Dropout,
-    Fault,
-    FaultBlock,
-    Gain,
-    Noise,
-    Sinusoid,
-    Stuck,
-)
-from orftpc_cosim.blocks.roads import ISO8608, Bump, PaperFormula, Road, RoadBlock, Sine
-from orftpc_cosim.blocks.settings import ORFTPCSettings
-from orftpc_cosim.control.lqr import lqr_gain
-from orftpc_cosim.control.offline import OfflineRobustMPC, geometric_states
-from orftpc_cosim.control.online import LMISolution, MPCSolution, RobustMPC
-from orftpc_cosim.errors import (
-    DimensionError,
-    InfeasibleLMIError,
-    OrftpcError,
-    ScenarioError,
-    SettingError,
-)
-from orftpc_cosim.estimation.base import Estimate, Observer
-from orftpc_cosim.estimation.descriptor import DescriptorObserver
-from orftpc_cosim.estimation.design import ObserverDesign, ObserverWeights, design_observer
-from orftpc_cosim.estimation.dynamic_fault import DynamicFaultObserver
-from orftpc_cosim.model.lpv import LPVModel, quarter_car_lpv, scheduled
-from orftpc_cosim.model.quarter_car import QuarterCarParameters
+from __future__ import annotations
 
-__all__ = [
-    "FAULT_KINDS", "ISO8608", "Bias", "Bump", "DescriptorObserver", "DimensionError", "Drift",
-    "Dropout", "DynamicFaultObserver", "Estimate", "Fault", "FaultBlock", "Gain",
-    "InfeasibleLMIError", "LMISolution", "LPVModel", "MPCSolution", "Noise", "ORFTPCController",
-    "ORFTPCSettings", "Observer", "ObserverDesign", "ObserverWeights", "OfflineRobustMPC",
-    "OrftpcError", "PaperFormula", "Passive", "QuarterCarParameters", "Road", "RoadBlock",
-    "RobustMPC", "Scenario", "ScenarioError", "ScenarioResult", "SettingError", "Sine",
-    "StateFeedbackLQR", "Stuck", "Sinusoid", "Variant", "build_system", "build_systems",
-    "compute_metrics", "design_observer", "geometric_states", "load_scenario", "lqr_gain",
-    "parse_scenario", "quarter_car_lpv", "run_scenario", "scheduled", "table2",
-]
+import importlib
+
+#: Public name -> the module that defines it (imported on first use, PEP 562).
+_WHERE = {
+    "Bias": "orftpc_cosim.blocks.faults",
+    "Bump": "orftpc_cosim.blocks.roads",
+    "DescriptorObserver": "orftpc_cosim.estimation.descriptor",
+    "DimensionError": "orftpc_cosim.errors",
+    "Drift": "orftpc_cosim.blocks.faults",
+    "Dropout": "orftpc_cosim.blocks.faults",
+    "DynamicFaultObserver": "orftpc_cosim.estimation.dynamic_fault",
+    "Estimate": "orftpc_cosim.estimation.base",
+    "FAULT_KINDS": "orftpc_cosim.blocks.faults",
+    "Fault": "orftpc_cosim.blocks.faults",
+    "FaultBlock": "orftpc_cosim.blocks.faults",
+    "Gain": "orftpc_cosim.blocks.faults",
+    "ISO8608": "orftpc_cosim.blocks.roads",
+    "InfeasibleLMIError": "orftpc_cosim.errors",
+    "LMISolution": "orftpc_cosim.control.online",
+    "LPVModel": "orftpc_cosim.model.lpv",
+    "MPCSolution": "orftpc_cosim.control.online",
+    "Noise": "orftpc_cosim.blocks.faults",
+    "ORFTPCController": "orftpc_cosim.blocks.controller",
+    "ORFTPCSettings": "orftpc_cosim.blocks.settings",
+    "Observer": "orftpc_cosim.estimation.base",
+    "ObserverDesign": "orftpc_cosim.estimation.design",
+    "ObserverWeights": "orftpc_cosim.estimation.design",
+    "OfflineRobustMPC": "orftpc_cosim.control.offline",
+    "OrftpcError": "orftpc_cosim.errors",
+    "PaperFormula": "orftpc_cosim.blocks.roads",
+    "Passive": "orftpc_cosim.blocks.controller",
+    "QuarterCarParameters": "orftpc_cosim.model.quarter_car",
+    "Road": "orftpc_cosim.blocks.roads",
+    "RoadBlock": "orftpc_cosim.blocks.roads",
+    "RobustMPC": "orftpc_cosim.control.online",
+    "Scenario": "orftpc_cosim.app.scenario",
+    "ScenarioError": "orftpc_cosim.errors",
+    "ScenarioResult": "orftpc_cosim.app.runner",
+    "SettingError": "orftpc_cosim.errors",
+    "Sine": "orftpc_cosim.blocks.roads",
+    "Sinusoid": "orftpc_cosim.blocks.faults",
+    "StateFeedbackLQR": "orftpc_cosim.blocks.controller",
+    "Stuck": "orftpc_cosim.blocks.faults",
+    "Variant": "orftpc_cosim.app.scenario",
+    "build_system": "orftpc_cosim.app.runner",
+    "build_systems": "orftpc_cosim.app.runner",
+    "compute_metrics": "orftpc_cosim.app.metrics",
+    "design_observer": "orftpc_cosim.estimation.design",
+    "geometric_states": "orftpc_cosim.control.offline",
+    "load_scenario": "orftpc_cosim.app.scenario",
+    "lqr_gain": "orftpc_cosim.control.lqr",
+    "parse_scenario": "orftpc_cosim.app.scenario",
+    "quarter_car_lpv": "orftpc_cosim.model.lpv",
+    "run_scenario": "orftpc_cosim.app.runner",
+    "scheduled": "orftpc_cosim.model.lpv",
+    "table2": "orftpc_cosim.app.metrics",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        value = getattr(importlib.import_module(_WHERE[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))

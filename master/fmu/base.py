@@ -36,6 +36,24 @@ LOG_TAIL = 5
 _STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
 
+def direct_feedthrough(model_description) -> bool:
+    """Whether an output depends on an input at the same instant: the ``dependencies`` of
+    some ``ModelStructure`` output name an input (FMI 2 section 2.2.8, FMI 3 section 2.4.8).
+
+    An output without the ``dependencies`` attribute counts as not feedthrough. The standard
+    reads it as "may depend on every input", but most exporters leave it out for outputs that
+    depend only on the state; treating them as feedthrough would make every loop through a
+    plant FMU algebraic.
+
+    Parameters
+    ----------
+    model_description : fmpy ModelDescription
+        The FMU's model description.
+    """
+    return any(v.causality == "input" for out in model_description.outputs
+               for v in out.dependencies or [])
+
+
 class FMUComponent(Component):
     """An FMU behind the :class:`~master.component.Component` interface.
 
@@ -95,6 +113,8 @@ class FMUComponent(Component):
             if el.causality != "independent":
                 tables.get(el.causality, self.locals)[port_name] = el.port
         self.start_values = self._checked_start_values(dict(start_values or {}))
+        self.feedthrough = self.interface == "CoSimulation" and direct_feedthrough(
+            model_description)
         self._watched: list[str] = []
         self._readers: list = []
         self._writers: dict[tuple[str, ...], list] = {}

@@ -1,4 +1,4 @@
-"""``orftpc-cosim``: run scenarios and build the shipped FMUs.
+"""``orftpc-cosim``: run scenarios and campaigns, export a variant, build the shipped FMUs.
 
 User errors (a bad scenario, a missing FMU, a failing component) print one message and exit 1
 without a traceback; a run that fails keeps its trace up to the failure.
@@ -96,6 +96,21 @@ def _build(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export(args: argparse.Namespace) -> int:
+    from orftpc_cosim.app.export import export_variant
+    from orftpc_cosim.app.scenario import load_scenario
+
+    scn = load_scenario(args.scenario)
+    out = export_variant(scn, Path(args.scenario).resolve().parent, args.variant, args.out,
+                         fmi=args.fmi, overwrite=args.overwrite)
+    for f in sorted(out.iterdir()):
+        if not f.name.startswith("."):
+            print(f)
+    print(f"check it: cosim run {out}/system.ssp --out OUT, then cosim compare against "
+          f"orftpc-cosim run {args.scenario} --variant {args.variant}")
+    return 0
+
+
 def _show(args: argparse.Namespace) -> int:
     try:
         data = json.loads(Path(args.metrics).read_text())["variants"]
@@ -158,6 +173,14 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument("--out", required=True, metavar="DIR", help="output folder")
     b.add_argument("--fmu", action="append", help="only this FMU (repeatable)")
     b.set_defaults(func=_build)
+    e = sub.add_parser("export", help="a variant's road, plant, faults and controller as FMUs "
+                       "and the loop as an SSP", description=__doc__)
+    e.add_argument("scenario", help="scenario TOML file")
+    e.add_argument("--variant", required=True, help="the variant to export")
+    e.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    e.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
+    e.add_argument("--overwrite", action="store_true", help="replace a previous export in DIR")
+    e.set_defaults(func=_export)
     s = sub.add_parser("table", help="print the Table 2-style table of a metrics.json",
                        description="Print the metrics table of a previous run.")
     s.add_argument("metrics", help="metrics.json of a run")

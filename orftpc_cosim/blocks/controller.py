@@ -9,15 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from master import PythonSlave
-from master.component import Port
+from master.component import Port, PythonSlave
 from orftpc_cosim.blocks.settings import ORFTPCSettings
 from orftpc_cosim.control.lqr import lqr_gain
-from orftpc_cosim.control.offline import OfflineRobustMPC, geometric_states
-from orftpc_cosim.control.online import STATUS_CODES, RobustMPC
+from orftpc_cosim.control.solution import STATUS_CODES
 from orftpc_cosim.errors import ScenarioError
 from orftpc_cosim.estimation.descriptor import DescriptorObserver
-from orftpc_cosim.estimation.design import design_observer
 from orftpc_cosim.estimation.dynamic_fault import DynamicFaultObserver
 from orftpc_cosim.model.lpv import LPVModel
 
@@ -114,8 +111,17 @@ class ORFTPCController(PythonSlave):
     """
 
     feedthrough = True
+    #: What a user may tune without redesign (the exported FMU's parameters): attribute ->
+    #: (description, unit, type).
+    tunables = {"u_limit": ("saturation of u, at most the designed umax", "N", "real"),
+                "enabled": ("apply u (false: u = 0, the observer keeps running)", "", "boolean")}
 
     def __init__(self, name: str, model: LPVModel, settings: ORFTPCSettings):
+        # the design (cvxpy); a designed controller steps with numpy and scipy only
+        from orftpc_cosim.control.offline import OfflineRobustMPC, geometric_states
+        from orftpc_cosim.control.online import RobustMPC
+        from orftpc_cosim.estimation.design import design_observer
+
         problems = settings.problems()
         if problems:
             raise ScenarioError(problems, "controller")
@@ -160,6 +166,7 @@ class ORFTPCController(PythonSlave):
         self.constrained = bool(outputs)
         if self.constrained:
             self.outputs["output_slack"] = Port("output_slack", unit="m")
+        self.u_limit, self.enabled = float(settings.umax), True
         self._out = dict.fromkeys(self.outputs, 0.0)
         self._applied: tuple[np.ndarray, np.ndarray] | None = None  # u_n, w of the last sample
         #: Wall time of every MPC solve [s]: for the metrics, never the trace (a seeded run's
@@ -188,8 +195,13 @@ class ORFTPCController(PythonSlave):
         sol = self.mpc.solve(xn)
         self.solve_times.append(sol.solve_time)
         self.slacks.append(sol.slack)
-        self._applied = (sol.u, w)
-        out = {"u": float(sol.u[0]) * float(m.Su[0, 0]),
+        u = float(sol.u[0]) * float(m.Su[0, 0])
+        applied = sol.u
+        if not self.enabled or abs(u) > self.u_limit:
+            u = min(max(u, -self.u_limit), self.u_limit) if self.enabled else 0.0
+            applied = np.array([u / float(m.Su[0, 0])])
+        self._applied = (applied, w)
+        out = {"u": u,
                "mpc_status": float(STATUS_CODES[sol.status]),
                "gamma": sol.gamma if np.isfinite(sol.gamma) else 0.0}
         out.update({f"rho[{r + 1}]": float(v) for r, v in enumerate(rho)})
@@ -202,6 +214,11 @@ class ORFTPCController(PythonSlave):
     def get_outputs(self) -> dict[str, float]:
         """The outputs of the last sample (held until the next)."""
         return dict(self._out)
+
+    def __getstate__(self) -> dict:
+        """Pickled without the observer's design record (its LMI solution): the gains are in
+        the observer, and loading needs no cvxpy."""
+        return {**self.__dict__, "design": None}
 
     def do_step(self, t: float, h: float) -> None:
         """Nothing to advance: the observer advances at the next sample's :meth:`make_step`."""

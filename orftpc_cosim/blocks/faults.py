@@ -30,7 +30,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from master import PythonSlave
+from master.component import PythonSlave
 
 
 @dataclass

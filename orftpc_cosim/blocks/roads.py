@@ -23,7 +23,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from master import PythonSlave
+from master.component import PythonSlave
 
 
 @runtime_checkable

@@ -8,10 +8,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-from orftpc_cosim.control.online import LYAPUNOV
-from orftpc_cosim.estimation.design import ObserverWeights
+from orftpc_cosim.control.solution import LYAPUNOV
 from orftpc_cosim.model.lpv import QUARTER_CAR_SX
+
+if TYPE_CHECKING:
+    from orftpc_cosim.estimation.design import ObserverWeights
 
 OBSERVERS = ("descriptor", "dynamic-fault", "true-state")
 STATES = ("x1", "x2", "x3", "x4")
@@ -87,6 +90,8 @@ class ORFTPCSettings:
 
     def observer_weights(self) -> ObserverWeights:
         """The observer LMI's weights (:func:`~orftpc_cosim.estimation.design.design_observer`)."""
+        from orftpc_cosim.estimation.design import ObserverWeights  # cvxpy: design time only
+
         return ObserverWeights(road=self.road_weight, fault_increment=self.fault_increment,
                                noise=self.noise_weight, decay=self.decay,
                                fault_error=self.fault_error_weight)

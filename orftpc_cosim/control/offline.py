@@ -31,7 +31,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from orftpc_cosim.control.online import STATUS_CODES, LMISolution, MPCSolution, RobustMPC
+from orftpc_cosim.control.solution import STATUS_CODES, LMISolution, MPCSolution
 from orftpc_cosim.errors import DimensionError, InfeasibleLMIError, SettingError
 
 
@@ -107,6 +107,8 @@ class OfflineRobustMPC:
                  strict: float = 1e-4, solver_options: dict | None = None,
                  output_constraints: Sequence | None = None, soft: bool = True,
                  slack_weight: float = 1e3):
+        from orftpc_cosim.control.online import RobustMPC  # design time only: cvxpy
+
         t0 = time.perf_counter()
         self._lmi = RobustMPC(vertices, Q, R, umax, lyapunov=lyapunov,
                               disturbance_weight=disturbance_weight, fast=False,
@@ -137,6 +139,8 @@ class OfflineRobustMPC:
         self.interpolable = np.array([
             interpolate and lyapunov == "common" and self._condition(i)
             for i in range(len(self.levels) - 1)], dtype=bool)
+        self.vertices = lmi.normalized_vertices
+        del self._lmi  # the cvxpy problem: the table alone is the controller (numpy only)
         self.design_time = time.perf_counter() - t0
         self.F = self.levels[0].F * 0.0
         self.gamma = float("nan")

@@ -30,79 +30,9 @@ import numpy as np
 
 from orftpc_cosim.control.compiled import CompiledProblem
 from orftpc_cosim.control.lmi import CERTIFICATE_TOL, certificate_margin, mpc_lmis
+from orftpc_cosim.control.solution import LYAPUNOV, STATUS_CODES, LMISolution, MPCSolution
 from orftpc_cosim.errors import DimensionError, InfeasibleLMIError, SettingError
 from orftpc_cosim.model.lpv import as_matrix
-
-#: Status codes recorded in traces.
-STATUS_CODES = {"optimal": 0, "skipped": 1, "inaccurate": 2, "failed": 3, "outside": 4}
-LYAPUNOV = ("parameter-dependent", "common")
-
-
-@dataclass
-class MPCSolution:
-    """One sample of :meth:`RobustMPC.solve`.
-
-    Attributes
-    ----------
-    u : ndarray
-        Control input, ``|u_i| <= umax_i``.
-    F : ndarray, shape (nu, nx)
-        Feedback gain used (the new one, or the last certified one after a failure).
-    gamma : float
-        Cost bound of the gain used (``nan`` before any certified solve).
-    status : str
-        ``"optimal"``; ``"inaccurate"`` (Clarabel's "almost solved", whose certificate
-        passed: the new gain is used); ``"skipped"`` (state too small) or ``"failed"`` (no
-        certified solution): the last certified gain is kept.
-    solve_time : float
-        Wall time of the whole call [s].
-    solver_time : float
-        Clarabel's own share of it [s].
-    iterations : int
-        Clarabel's iterations.
-    certified : bool
-        Whether this sample's solution passed the numerical certificate check.
-    slack : float
-        With soft output constraints: how far the certified output bound of this sample's
-        gain lies beyond the limit (largest over the outputs, in the outputs' units); 0 when
-        the limit holds.
-    """
-
-    u: np.ndarray
-    F: np.ndarray
-    gamma: float
-    status: str
-    solve_time: float
-    solver_time: float = 0.0
-    iterations: int = 0
-    certified: bool = False
-    slack: float = 0.0
-
-
-@dataclass
-class LMISolution:
-    """A certified solution of the LMIs at one state (input normalized by ``umax``).
-
-    Attributes
-    ----------
-    gamma : float
-        Cost bound.
-    F : ndarray, shape (nu, nx)
-        Gain ``Y X^-1`` (to the normalized input).
-    M : list of ndarray
-        ``M_r`` per vertex (one matrix for ``lyapunov="common"``): the set
-        ``{x : x^T M_r^-1 x <= 1 for all r}`` is invariant under ``F`` and ``|F x| <= 1`` on it.
-    margin : float
-        :func:`~orftpc_cosim.control.lmi.certificate_margin` at the solution.
-    slack : float
-        How far its certified output bound lies beyond the limit (soft form), else 0.
-    """
-
-    gamma: float
-    F: np.ndarray
-    M: list
-    margin: float
-    slack: float = 0.0
 
 
 @dataclass
@@ -347,6 +277,11 @@ class RobustMPC:
                  fast: bool = True, strict: float = 1e-4, solver_options: dict | None = None,
                  output_constraints: Sequence | None = None, soft: bool = True,
                  slack_weight: float = 1e3):
+        self._arguments = dict(vertices=vertices, Q=Q, R=R, umax=umax, lyapunov=lyapunov,
+                               disturbance_weight=disturbance_weight, min_norm=min_norm,
+                               fast=fast, strict=strict, solver_options=solver_options,
+                               output_constraints=output_constraints, soft=soft,
+                               slack_weight=slack_weight)
         self.A, self.B, self.D = _vertices(vertices)
         nx, nu = self.A[0].shape[0], self.B[0].shape[1]
         if lyapunov not in LYAPUNOV:
@@ -391,6 +326,15 @@ class RobustMPC:
         self.F = np.zeros((nu, nx))
         self.gamma = float("nan")
         self.counts = dict.fromkeys(STATUS_CODES, 0)
+
+    def __getstate__(self) -> dict:
+        """Pickled as its arguments and its state between samples (the last certified gain,
+        its bound and the counts): the cvxpy problem is rebuilt on loading, the same."""
+        return dict(arguments=self._arguments, F=self.F, gamma=self.gamma, counts=self.counts)
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(**state["arguments"])
+        self.F, self.gamma, self.counts = state["F"], state["gamma"], state["counts"]
 
     @property
     def normalized_vertices(self) -> list[tuple[np.ndarray, np.ndarray]]:

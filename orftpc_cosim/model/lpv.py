@@ -20,12 +20,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.linalg import expm
 
 from orftpc_cosim.errors import DimensionError, SettingError
-from orftpc_cosim.model.quarter_car import QuarterCarParameters, continuous_matrices
+
+if TYPE_CHECKING:
+    from orftpc_cosim.model.quarter_car import QuarterCarParameters
 
 
 def as_matrix(name: str, value, rows: int | None = None, cols: int | None = None) -> np.ndarray:
@@ -184,16 +187,48 @@ class LPVModel:
         """
         Sx, Su, Sw, Sy = (np.diag(np.atleast_1d(np.asarray(s, float))) for s in (Sx, Su, Sw, Sy))
         Sxi = np.linalg.inv(Sx)
-        base = self.weights
         return LPVModel(
             A=[Sxi @ a @ Sx for a in self.A], B=[Sxi @ b @ Su for b in self.B],
             D=[Sxi @ d @ Sw for d in self.D], C=np.linalg.inv(Sy) @ self.C @ Sx, Ts=self.Ts,
-            weights=lambda xn: base(Sx @ np.asarray(xn, float)), Sx=Sx, Su=Su, Sw=Sw, Sy=Sy)
+            weights=ScaledWeights(self.weights, Sx), Sx=Sx, Su=Su, Sw=Sw, Sy=Sy)
+
+
+@dataclass(frozen=True)
+class StrokeWeights:
+    """Scheduling ``rho = [(beta^2 - a)/beta^2, a/beta^2]`` with ``a = clip(x[index]^2, 0,
+    beta^2)`` (method.md section 2; ``index = 2`` is the stroke ``x3``). A plain object, not a
+    closure, so that a designed controller pickles (an exported FMU).
+
+    Attributes
+    ----------
+    beta : float
+        Stroke bound of the polytope [m].
+    index : int
+        Position of the stroke in the state.
+    """
+
+    beta: float
+    index: int = 2
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        b2 = self.beta * self.beta
+        a = min(float(x[self.index]) ** 2, b2)
+        return np.array([(b2 - a) / b2, a / b2])
+
+
+@dataclass(frozen=True)
+class ScaledWeights:
+    """``weights(Sx xn)``: a physical-state scheduling applied to a normalized state."""
+
+    base: Callable[[np.ndarray], np.ndarray]
+    Sx: np.ndarray
+
+    def __call__(self, xn: np.ndarray) -> np.ndarray:
+        return self.base(self.Sx @ np.asarray(xn, float))
 
 
 def stroke_weights(beta: float, index: int = 2) -> Callable[[np.ndarray], np.ndarray]:
-    """Scheduling ``rho = [(beta^2 - a)/beta^2, a/beta^2]`` with ``a = clip(x[index]^2, 0,
-    beta^2)`` (method.md section 2; ``index = 2`` is the stroke ``x3``).
+    """The :class:`StrokeWeights` scheduling.
 
     Parameters
     ----------
@@ -202,13 +237,7 @@ def stroke_weights(beta: float, index: int = 2) -> Callable[[np.ndarray], np.nda
     index : int
         Position of the stroke in the state.
     """
-    b2 = beta * beta
-
-    def weights(x: np.ndarray) -> np.ndarray:
-        a = min(float(x[index]) ** 2, b2)
-        return np.array([(b2 - a) / b2, a / b2])
-
-    return weights
+    return StrokeWeights(beta, index)
 
 
 def quarter_car_lpv(params: QuarterCarParameters, Ts: float, beta: float = 0.2,
@@ -226,6 +255,8 @@ def quarter_car_lpv(params: QuarterCarParameters, Ts: float, beta: float = 0.2,
     C : array_like, shape (ny, 4), optional
         Measured outputs; default the stroke and the body velocity (method.md section 3).
     """
+    from orftpc_cosim.model.quarter_car import continuous_matrices
+
     if not (Ts > 0 and beta > 0):
         raise SettingError(f"Ts = {Ts} and beta = {beta} must be > 0")
     C = np.array([[0, 0, 1, 0], [0, 0, 0, 1]], float) if C is None else C

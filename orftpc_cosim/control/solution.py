@@ -1,0 +1,80 @@
+"""What an MPC returns, and the names its settings take: numpy only, so that a designed
+controller loads where cvxpy is not installed (an exported FMU of the offline MPC).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Status codes recorded in traces.
+STATUS_CODES = {"optimal": 0, "skipped": 1, "inaccurate": 2, "failed": 3, "outside": 4}
+LYAPUNOV = ("parameter-dependent", "common")
+
+
+@dataclass
+class MPCSolution:
+    """One sample of :meth:`RobustMPC.solve`.
+
+    Attributes
+    ----------
+    u : ndarray
+        Control input, ``|u_i| <= umax_i``.
+    F : ndarray, shape (nu, nx)
+        Feedback gain used (the new one, or the last certified one after a failure).
+    gamma : float
+        Cost bound of the gain used (``nan`` before any certified solve).
+    status : str
+        ``"optimal"``; ``"inaccurate"`` (Clarabel's "almost solved", whose certificate
+        passed: the new gain is used); ``"skipped"`` (state too small) or ``"failed"`` (no
+        certified solution): the last certified gain is kept.
+    solve_time : float
+        Wall time of the whole call [s].
+    solver_time : float
+        Clarabel's own share of it [s].
+    iterations : int
+        Clarabel's iterations.
+    certified : bool
+        Whether this sample's solution passed the numerical certificate check.
+    slack : float
+        With soft output constraints: how far the certified output bound of this sample's
+        gain lies beyond the limit (largest over the outputs, in the outputs' units); 0 when
+        the limit holds.
+    """
+
+    u: np.ndarray
+    F: np.ndarray
+    gamma: float
+    status: str
+    solve_time: float
+    solver_time: float = 0.0
+    iterations: int = 0
+    certified: bool = False
+    slack: float = 0.0
+
+
+@dataclass
+class LMISolution:
+    """A certified solution of the LMIs at one state (input normalized by ``umax``).
+
+    Attributes
+    ----------
+    gamma : float
+        Cost bound.
+    F : ndarray, shape (nu, nx)
+        Gain ``Y X^-1`` (to the normalized input).
+    M : list of ndarray
+        ``M_r`` per vertex (one matrix for ``lyapunov="common"``): the set
+        ``{x : x^T M_r^-1 x <= 1 for all r}`` is invariant under ``F`` and ``|F x| <= 1`` on it.
+    margin : float
+        :func:`~orftpc_cosim.control.lmi.certificate_margin` at the solution.
+    slack : float
+        How far its certified output bound lies beyond the limit (soft form), else 0.
+    """
+
+    gamma: float
+    F: np.ndarray
+    M: list
+    margin: float
+    slack: float = 0.0
