@@ -33,6 +33,7 @@ def _run(args: argparse.Namespace) -> int:
         else:
             system, settings = load_system(args.system, fmu_log=args.fmu_log)
             settings = replace(settings, **overrides)
+        settings = replace(settings, feedthrough=not args.no_feedthrough)
         with claimed(args.out, ["trace.csv", "trace.parquet", "trace.meta.json"],
                      args.overwrite) as out:
             result = run(system, settings, out_csv=out / "trace.csv", parquet=True)
@@ -107,6 +108,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="master algorithm (overrides the file)")
     p.add_argument("--overwrite", action="store_true",
                    help="replace the previous run in DIR (refused without it)")
+    p.add_argument("--no-feedthrough", action="store_true",
+                   help="do not resolve direct feedthrough: a plain Jacobi master, as fmpy's "
+                        "simulate_ssp (to cross-check against one)")
     p.add_argument("--fmu-log", action="store_true",
                    help="turn the FMUs' debug logging on and show every log line")
     p.set_defaults(func=_run)

@@ -56,6 +56,11 @@ class Settings:
     default: every output of every component."""
     progress: bool | None = None
     """Show a progress bar: ``None`` = only on a terminal and for runs of 500 steps or more."""
+    feedthrough: bool = True
+    """Resolve direct feedthrough at each communication point (step 1 of the module
+    docstring). ``False`` steps every component as if its outputs depended on its state only:
+    a plain Jacobi master such as fmpy's ``simulate_ssp``, where each feedthrough component
+    on a path delays it by one step (for cross-checks against such masters)."""
 
     def validate(self, system: System) -> list[str]:
         """Every problem of these settings for ``system`` (empty when fine): numbers that are
@@ -290,7 +295,7 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
         for k in range(settings.n_steps + 1):
             t = t0 + k * h
             interrupted_at(t)
-            for name in system.feedthrough_order:
+            for name in system.feedthrough_order if settings.feedthrough else ():
                 timed(name, comps[name].set_inputs, gather(name))
                 refresh(name, t)
             record_row(t)
@@ -299,7 +304,7 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
             stops: list[tuple[float, str]] = []
             if settings.algorithm == "jacobi":
                 for name, comp in comps.items():
-                    if feeds[name] and not comp.feedthrough:
+                    if feeds[name] and not (comp.feedthrough and settings.feedthrough):
                         timed(name, comp.set_inputs, gather(name))
                 for name in comps:
                     reached = step(name, t)
@@ -310,7 +315,7 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
             else:
                 for name in order:
                     comp = comps[name]
-                    if feeds[name] and not comp.feedthrough:
+                    if feeds[name] and not (comp.feedthrough and settings.feedthrough):
                         timed(name, comp.set_inputs, gather(name))
                     reached = step(name, t)
                     refresh(name, t + h)

@@ -100,6 +100,8 @@ class FMUComponent(Component):
         self.label = f"{name} ({self.path.name})"
         self.fmu_log = fmu_log
         self.log: deque[str] = deque(maxlen=200)
+        #: How many error or fatal lines the FMU has logged.
+        self.errors_logged = 0
         self._slave = None
         self._unzipdir: str | None = None
         self._time = math.nan
@@ -156,6 +158,7 @@ class FMUComponent(Component):
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
         line = f"[{label}] {text}"
         self.log.append(line)
+        self.errors_logged += status >= 3  # fmi2Error / fmi3Error and fatal
         if self.fmu_log:
             print(f"{self.name}: {line}", file=sys.stderr)
 

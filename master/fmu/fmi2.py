@@ -16,6 +16,9 @@ from master.fmu.access import accessor, bound
 from master.fmu.base import FMUComponent
 from master.fmu.exchange import ModelExchange
 
+#: Log categories that carry warnings and errors only.
+STATUS_CATEGORIES = ("logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal")
+
 
 class FMI2Component(FMUComponent):
     """What FMI 2.0 Co-Simulation and Model Exchange share."""
@@ -44,6 +47,15 @@ class FMI2Component(FMUComponent):
                                  modelIdentifier=self._model_identifier(),
                                  instanceName=self.name)
         slave.instantiate(callbacks=callbacks, loggingOn=self.fmu_log)
+        # without --fmu-log, still ask for the status categories the FMU declares (the names
+        # FMI 3 standardizes, which FMI 2 exporters such as pythonfmu and Dymola use), so
+        # that a failure can quote the FMU's own error message
+        status = [c.name for c in self.md.logCategories if c.name in STATUS_CATEGORIES]
+        if status and not self.fmu_log:
+            try:
+                slave.setDebugLogging(fmi2.fmi2True, status)
+            except FMICallException:
+                pass  # logging is a courtesy: an FMU that refuses it still runs
         return slave
 
     def _initialize(self, t0: float) -> None:
@@ -60,7 +72,9 @@ class FMI2Slave(FMI2Component):
     """An FMI 2.0 Co-Simulation FMU.
 
     ``fmi2DoStep`` returning ``fmi2Discard`` with ``fmi2Terminated`` true is the FMU ending
-    the simulation itself: :meth:`do_step` returns ``fmi2LastSuccessfulTime``.
+    the simulation itself: :meth:`do_step` returns ``fmi2LastSuccessfulTime``; unless the FMU
+    logged an error in that call, which makes it a refused step, a failure (pythonfmu reports
+    every refused step as terminated).
     """
 
     interface = "CoSimulation"
@@ -75,10 +89,12 @@ class FMI2Slave(FMI2Component):
     def _step(self, t: float, h: float) -> float | None:
         s = self._slave
         self._t.value, self._h.value = t, h
+        errors = self.errors_logged
         try:
             self._do_step()
         except FMICallException as e:
-            if getattr(e, "status", None) == fmi2.fmi2Discard and self._terminated():
+            if (getattr(e, "status", None) == fmi2.fmi2Discard and self._terminated()
+                    and self.errors_logged == errors):
                 try:
                     return s.getRealStatus(fmi2.fmi2LastSuccessfulTime)
                 except FMICallException:

@@ -166,7 +166,10 @@ def _block_fmu(name: str, slave, sensors: list[str], sample: float | None, fmi: 
     """Build the block FMU of slave ``name`` into ``out``."""
     model = FMU_NAMES[name]
     variables = _variables(name, slave, sensors)
-    spec = dict(model_name=model, description=f"{about}: {name}", version=version(),
+    online = getattr(getattr(slave, "s", None), "mpc", "") == "online"
+    needs = "numpy, scipy, cvxpy and clarabel" if online else "numpy and scipy"
+    spec = dict(model_name=model, description=f"{about}: {name}; runs in the host's Python, "
+                f"which needs {needs}", version=version(),
                 slave=slave, sample=sample, variables=variables)
     script = ROOT / "fmu_models" / ("block.py" if fmi == 2 else "block3.py")
     with tempfile.TemporaryDirectory(prefix="orftpc_export_") as tmp:

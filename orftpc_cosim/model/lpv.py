@@ -218,7 +218,15 @@ class StrokeWeights:
 
 @dataclass(frozen=True)
 class ScaledWeights:
-    """``weights(Sx xn)``: a physical-state scheduling applied to a normalized state."""
+    """``weights(Sx xn)``: a physical-state scheduling applied to a normalized state.
+
+    Attributes
+    ----------
+    base : callable
+        The scheduling of the physical state.
+    Sx : ndarray
+        The state scaling ``x = Sx xn``.
+    """
 
     base: Callable[[np.ndarray], np.ndarray]
     Sx: np.ndarray

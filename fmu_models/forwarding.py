@@ -1,0 +1,70 @@
+"""The FMI-version-independent half of the block FMUs (``block.py`` for FMI 2, ``block3.py``
+for FMI 3): a designed :class:`master.component.PythonSlave`, loaded from the FMU's
+``resources/block.pkl``, driven with the master's semantics (``master.component``):
+
+* inputs set by the importer are collected and handed over in one ``set_inputs`` before the
+  next output is read or the next step is taken, so a feedthrough slave (a sampled controller)
+  samples once per communication point, from the inputs of that point;
+* ``doStep(t, h)`` calls ``do_step(t, h)``; with a sample period ``Ts`` the step must be a
+  multiple ``n Ts`` of it (else it is refused with a log message), and the slave samples
+  ``n - 1`` more times inside it, the inputs held.
+"""
+
+import math
+import os
+import pickle
+
+
+class Forwarding:
+    """The slave of ``resources/block.pkl`` and the state of its FMU."""
+
+    def load(self, resources: str) -> dict:
+        """Read the spec, keep the slave; returns the spec (model name, variables, ...)."""
+        with open(os.path.join(resources, "block.pkl"), "rb") as f:
+            spec = pickle.load(f)
+        self.slave = spec["slave"]
+        self.sample = spec["sample"]
+        self.inputs = {v["name"]: float(v.get("start", 0.0))
+                       for v in spec["variables"] if v["causality"] == "input"}
+        self.pending = False  # the first sample is taken when the inputs are first set
+        self.outputs = None
+        self.time_start = 0.0
+        return spec
+
+    def set_input(self, name: str, value) -> None:
+        self.inputs[name] = float(value)
+        self.pending = True
+
+    def _flush(self) -> None:
+        """Hand the inputs over (one sample of a feedthrough slave) if any was set."""
+        if self.pending:
+            self.pending = False
+            self.slave.set_inputs(dict(self.inputs))
+            self.outputs = None
+
+    def output(self, name: str):
+        self._flush()
+        if self.outputs is None:
+            self.outputs = self.slave.get_outputs()
+        return self.outputs[name]
+
+    def start(self) -> None:
+        self.slave.setup(self.time_start)
+        self.outputs = None
+
+    def advance(self, t: float, h: float) -> str | None:
+        """One communication step; the reason when it is refused, else ``None``."""
+        self._flush()
+        n = 1
+        if self.sample:
+            n = round(h / self.sample)
+            if n < 1 or not math.isclose(n * self.sample, h, rel_tol=1e-9):
+                return (f"communication step {h!r} s is not a multiple of the sample period "
+                        f"Ts = {self.sample!r} s; expected k * {self.sample!r} s")
+        dt = h / n
+        for i in range(n):
+            if i:  # a sample inside the communication step: the inputs are held
+                self.slave.set_inputs(dict(self.inputs))
+            self.slave.do_step(t + i * dt, dt)
+        self.outputs = None
+        return None

@@ -1,0 +1,248 @@
+"""orftpc-cosim export: the closed loop as FMUs and an SSP, checked against the in-process run,
+against fmpy's own SSP simulator and validator, and with bad input."""
+
+import json
+import pickle
+import subprocess
+import sys
+import zipfile
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from fmpy import read_model_description
+from fmpy.ssp.simulation import simulate_ssp
+from fmpy.validation import validate_fmu
+
+from master.cli import main as cosim
+from orftpc_cosim.app.cli import main as orftpc
+from orftpc_cosim.app.export import export_variant, version
+from orftpc_cosim.app.runner import run_scenario
+from orftpc_cosim.app.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "examples" / "paper.toml"
+#: The online variant over the first 1.5 s (the bump and the first half second of the fault)
+#: keeps the suite short; the offline one runs the whole scenario.
+CASES = {"dynamic_fault_offline": 4.0, "dynamic_fault": 1.5}
+
+
+def scenario(stop_time: float):
+    scn = load_scenario(PAPER)
+    return replace(scn, stop_time=stop_time)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The in-process run of each case (orftpc-cosim run)."""
+    traces = {}
+    for variant, stop in CASES.items():
+        res = run_scenario(scenario(stop), None, PAPER.parent, progress=False, variants=[variant])
+        traces[variant] = res.traces[variant]
+    return traces
+
+
+@pytest.fixture(scope="module")
+def exports(tmp_path_factory):
+    """Each case exported with FMI 2 and FMI 3."""
+    out = {}
+    for variant, stop in CASES.items():
+        for fmi in (2, 3):
+            folder = tmp_path_factory.mktemp(f"{variant}-fmi{fmi}")
+            out[variant, fmi] = export_variant(scenario(stop), PAPER.parent, variant, folder,
+                                               fmi=fmi, overwrite=True)
+    return out
+
+
+def cosim_run(system: Path, out: Path, *extra: str) -> pd.DataFrame:
+    assert cosim(["run", str(system), "--out", str(out), *extra]) == 0
+    return pd.read_csv(out / "trace.csv")
+
+
+def worst(ref: pd.DataFrame, cand: pd.DataFrame) -> float:
+    """Largest difference over every signal, relative to the signal's range (at least 1)."""
+    assert list(ref.columns) == list(cand.columns) and len(ref) == len(cand)
+    d = (ref - cand).abs().max() / np.maximum(1.0, ref.max() - ref.min())
+    return float(d.max())
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("variant", list(CASES))
+def test_the_ssp_reproduces_the_in_process_run(reference, exports, tmp_path, variant, fmi):
+    trace = cosim_run(exports[variant, fmi] / "system.ssp", tmp_path / "run")
+    assert len(trace) == round(CASES[variant] / 0.01) + 1
+    assert worst(reference[variant], trace) <= 1e-9
+    # the loop is closed: the controller acts (not a vacuous agreement of zeros)
+    assert trace["controller.u"].abs().max() > 100.0
+
+
+def test_fmpy_simulate_ssp_agrees_with_a_master_without_feedthrough(exports, tmp_path):
+    """fmpy's simulate_ssp (FMI 2) labels each row with the start of its step and resolves no
+    direct feedthrough: its row k is our row k + 1 of ``cosim run --no-feedthrough`` (and its
+    clock, summed step by step, takes one step more: 401 rows to 4 s). With feedthrough
+    resolved (the in-process semantics) fmpy's loop is two steps late."""
+    folder = exports["dynamic_fault_offline", 2]
+    plain = cosim_run(folder / "system.ssp", tmp_path / "plain", "--no-feedthrough")
+    r = simulate_ssp(str(folder / "system.ssp"), stop_time=4.0, step_size=0.01)
+    assert len(r) == len(plain)
+    names = [c for c in plain.columns if c != "time"]
+    ours = plain[names].iloc[1:].reset_index(drop=True)
+    theirs = pd.DataFrame({n: r[n][:-1] for n in names})
+    assert worst(ours, theirs) <= 1e-9
+    resolved = cosim_run(folder / "system.ssp", tmp_path / "resolved")
+    assert (theirs["controller.u"] - resolved["controller.u"].iloc[1:].to_numpy()).abs().max() \
+        > 100.0
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_every_exported_fmu_validates_and_describes_itself(exports, fmi):
+    folder = exports["dynamic_fault_offline", fmi]
+    fmus = sorted(folder.glob("*.fmu"))
+    assert [f.stem for f in fmus] == ["ORFTPCController", "QuarterCar", "Road", "SensorFaults"]
+    for fmu in fmus:
+        assert validate_fmu(str(fmu)) == [], fmu.name
+        md = read_model_description(str(fmu))
+        assert "paper.toml" in md.description and version() in md.description
+        assert "dynamic_fault_offline" in md.description
+    md = read_model_description(str(folder / "ORFTPCController.fmu"))
+    assert md.fmiVersion.startswith(str(fmi))
+    by_name = {v.name: v for v in md.modelVariables}
+    assert by_name["u"].unit == "N" and by_name["xhat[3]"].unit == "m"
+    assert by_name["y_f[2]"].unit == "m/s" and by_name["y_f[1]"].causality == "input"
+    assert all(v.description for v in md.modelVariables if v.causality != "independent")
+    assert by_name["u_limit"].causality == "parameter"
+    assert "numpy and scipy" in md.description
+    # the outputs declare their direct feedthrough, which the master reads
+    assert all({d.name for d in out.dependencies} == {"y_f[1]", "y_f[2]"} for out in md.outputs)
+    road = read_model_description(str(folder / "Road.fmu"))
+    assert all(out.dependencies == [] for out in road.outputs)
+    plant = read_model_description(str(folder / "QuarterCar.fmu"))
+    assert {v.name: v.start for v in plant.modelVariables}["Ns"] == "200000.0"
+
+
+def test_the_online_controller_says_it_needs_cvxpy(exports):
+    md = read_model_description(str(exports["dynamic_fault", 2] / "ORFTPCController.fmu"))
+    assert "cvxpy and clarabel" in md.description
+
+
+def test_the_tunable_parameters_act(exports, tmp_path):
+    """u_limit saturates u, enabled = false turns it off (start values through cosim)."""
+    folder = exports["dynamic_fault_offline", 2]
+    text = (folder / "system.toml").read_text().replace('fmu = "', f'fmu = "{folder}/').replace(
+        'ORFTPCController.fmu"', 'ORFTPCController.fmu"\nparameters = { u_limit = 300.0 }')
+    (tmp_path / "limited.toml").write_text(text)
+    limited = cosim_run(tmp_path / "limited.toml", tmp_path / "limited")
+    assert limited["controller.u"].abs().max() == pytest.approx(300.0)
+    (tmp_path / "off.toml").write_text(text.replace("u_limit = 300.0", "enabled = false"))
+    off = cosim_run(tmp_path / "off.toml", tmp_path / "off")
+    assert off["controller.u"].abs().max() == 0.0
+    assert off["controller.xhat[3]"].abs().max() > 1e-3  # the observer keeps running
+
+
+CHECK = """
+import pickle, sys, zipfile
+for name in ("cvxpy", "clarabel", "pandas", "fmpy"):
+    sys.modules[name] = None  # importing it raises ImportError
+with zipfile.ZipFile(sys.argv[1]) as z:
+    spec = pickle.loads(z.read("resources/block.pkl"))
+slave = spec["slave"]
+slave.set_inputs({"y_f[1]": 0.01, "y_f[2]": 0.02})
+print(slave.get_outputs()["u"])
+"""
+
+
+def test_the_offline_controller_loads_with_numpy_and_scipy_only(exports):
+    """The designed offline controller unpickles and samples with cvxpy, clarabel, pandas and
+    fmpy unimportable; the online one needs cvxpy (it rebuilds its problem)."""
+    run = [sys.executable, "-c", CHECK]
+    off = subprocess.run(run + [str(exports["dynamic_fault_offline", 2] / "ORFTPCController.fmu")],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert off.returncode == 0, off.stderr
+    assert abs(float(off.stdout)) > 0.0
+    on = subprocess.run(run + [str(exports["dynamic_fault", 2] / "ORFTPCController.fmu")],
+                        capture_output=True, text=True, cwd=ROOT)
+    assert on.returncode != 0 and "cvxpy" in on.stderr
+
+
+def test_the_fmu_bundles_the_package_sources(exports):
+    with zipfile.ZipFile(exports["dynamic_fault_offline", 3] / "SensorFaults.fmu") as z:
+        names = z.namelist()
+        spec = pickle.loads(z.read("resources/block.pkl"))
+    for module in ("orftpc_cosim/blocks/faults.py", "master/component.py",
+                   "fmu_models/forwarding.py"):
+        assert f"resources/{module}" in names
+    assert spec["sample"] is None and spec["model_name"] == "SensorFaults"
+
+
+# ----- bad input ----------------------------------------------------------------------------
+def test_unknown_variant_is_named(tmp_path, capsys):
+    assert orftpc(["export", str(PAPER), "--variant", "nope", "--out", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "'nope'" in err and "dynamic_fault" in err
+    assert "Traceback" not in err
+
+
+def test_a_variant_whose_design_fails_is_named(tmp_path, capsys):
+    text = PAPER.read_text() + """
+[[variants]]
+name = "impossible"
+observer = "dynamic-fault"
+mpc = "offline"
+lyapunov = "common"
+offline_state = [-0.025, 0.94, -0.052, 0.2]
+stroke_limit = 0.001
+output_form = "hard"
+"""
+    scn = tmp_path / "impossible.toml"
+    scn.write_text(text)
+    assert orftpc(["export", str(scn), "--variant", "impossible", "--out",
+                   str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err
+    assert "variant 'impossible'" in err and "level 1" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").glob("*.fmu"))
+
+
+def test_an_existing_export_is_refused_without_overwrite(exports, capsys):
+    folder = exports["dynamic_fault_offline", 2]
+    args = ["export", str(PAPER), "--variant", "dynamic_fault_offline", "--out", str(folder)]
+    assert orftpc(args) == 1
+    err = capsys.readouterr().err
+    assert "--overwrite" in err and str(folder) in err
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_a_step_that_is_not_a_multiple_of_ts_is_refused_by_the_fmu(exports, tmp_path, capsys,
+                                                                   fmi):
+    folder = exports["dynamic_fault_offline", fmi]
+    rc = cosim(["run", str(folder / "system.ssp"), "--out", str(tmp_path / "r"),
+                "--step", "0.015", "--stop-time", "0.3"])
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert "not a multiple of the sample period Ts = 0.01" in err and "controller" in err
+    meta = json.loads((tmp_path / "r" / "trace.meta.json").read_text())
+    assert meta["ended"].startswith("failed at t=0")
+
+
+def test_a_step_of_several_samples_samples_inside_it(exports, tmp_path):
+    """h = 2 Ts: the controller samples twice per step (the second from held inputs)."""
+    folder = exports["dynamic_fault_offline", 2]
+    trace = cosim_run(folder / "system.ssp", tmp_path / "r", "--step", "0.02")
+    assert len(trace) == 201 and trace["controller.u"].abs().max() > 100.0
+
+
+def test_the_readme_example_steps_the_fmus_by_hand(exports, tmp_path, monkeypatch):
+    """The README's FMPy example, run as printed, in a folder holding the export as fmus/."""
+    readme = (ROOT / "README.md").read_text()
+    section = readme[readme.index("## Use the controller in your toolchain"):]
+    code = section[section.index("```python") + len("```python"):]
+    code = code[:code.index("```")]
+    printed = section[section.index("prints `u = ") + len("prints `"):]
+    printed = printed[:printed.index("`")]
+    # the example uses the whole-scenario offline export (4 s; it runs only 3 s of it)
+    (tmp_path / "fmus").symlink_to(exports["dynamic_fault_offline", 2])
+    monkeypatch.chdir(tmp_path)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == printed
