@@ -67,7 +67,8 @@ def test_dynamic_fault_observer_cuts_body_acceleration_by_30_percent(paper_run):
 
     tr = pd.read_csv(out / "variants" / "dynamic_fault" / "trace.csv")
     assert tr["controller.u"].abs().max() <= 1500.0 + 1e-9
-    assert set(tr["controller.mpc_status"].unique()) <= {0.0, 1.0, 2.0, 3.0}
+    # optimal, skipped, inaccurate, and no certified solution: infeasible, stall, uncertified
+    assert set(tr["controller.mpc_status"].unique()) <= {0.0, 1.0, 2.0, 3.0, 5.0, 6.0}
     for key in ("controller.gamma", "controller.rho[1]", "controller.xhat[3]",
                 "controller.fhat[1]"):
         assert key in tr.columns

@@ -19,7 +19,7 @@ def test_single_vertex_without_active_constraint_gives_the_lqr_gain():
     K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
     x = np.array([0.3, -0.2])
     for lyap in ("common", "parameter-dependent"):
-        sol = RobustMPC([(A, B)], Q, R, umax=1e4, lyapunov=lyap, strict=0.0).solve(x)
+        sol = RobustMPC([(A, B)], Q, R, umax=1e4, lyapunov=lyap, strict=1e-6).solve(x)
         assert sol.status == "optimal" and sol.certified
         assert sol.gamma == pytest.approx(x @ P @ x, rel=1e-4)
         np.testing.assert_allclose(sol.F, -K, rtol=1e-3, atol=1e-5)
@@ -35,7 +35,7 @@ def test_solution_is_exact_at_every_state_size(size):
     P = solve_discrete_are(A, B, Q, R)
     K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
     x = size * np.array([0.3, -0.2])
-    mpc = RobustMPC([(A, B)], Q, R, umax=1e4, lyapunov="common", min_norm=1e-6, strict=0.0)
+    mpc = RobustMPC([(A, B)], Q, R, umax=1e4, lyapunov="common", min_norm=1e-6, strict=1e-6)
     sol = mpc.solve(x)
     assert sol.certified
     assert sol.gamma == pytest.approx(x @ P @ x, rel=1e-4)
@@ -86,8 +86,8 @@ def test_disturbance_row_certifies_the_dissipation_inequality(lyap):
     Q, R = np.eye(2), np.array([[2e-5]])
     x = np.array([0.05, 0.0])
     sol = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap, disturbance_weight=mu,
-                    strict=0.0).design(x)
-    plain = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap, strict=0.0).design(x)
+                    strict=1e-6).design(x)
+    plain = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap, strict=1e-6).design(x)
     assert sol.gamma >= plain.gamma * (1 - 1e-6)
     if lyap == "common":  # the same LMI built plainly at x itself (no rescaling) agrees
         g, X, Y = cp.Variable(), cp.Variable((2, 2), symmetric=True), cp.Variable((1, 2))
@@ -142,7 +142,8 @@ def test_zero_state_is_skipped_and_keeps_the_last_gain():
     second = mpc.solve(np.zeros(2))
     assert second.status == "skipped"
     np.testing.assert_array_equal(second.F, first.F)
-    assert mpc.counts == {"optimal": 1, "skipped": 1, "inaccurate": 0, "failed": 0, "outside": 0}
+    assert mpc.counts == {"optimal": 1, "skipped": 1, "inaccurate": 0, "infeasible": 0,
+                          "outside": 0, "stall": 0, "uncertified": 0}
 
 
 @pytest.mark.parametrize("args, match, error", [
@@ -172,6 +173,8 @@ def test_kothare_1996_example_1_exactly(lyapunov, gamma):
     Mao's parameter-dependent one."""
     verts = [(np.array([[1, 0.1], [0, 1 - 0.1 * a]]), np.array([[0.0], [0.0787]]))
              for a in (0.1, 10.0)]
+    # no tightening beyond 1e-7, the least with which the solution passes the (absolute)
+    # certificate at Clarabel's default tolerances
     mpc = RobustMPC(verts, np.diag([1.0, 0.0]), np.array([[2e-5]]), 2.0, lyapunov=lyapunov,
-                    strict=0.0)
+                    strict=1e-7)
     assert mpc.design(np.array([0.05, 0.0])).gamma == pytest.approx(gamma, rel=1e-5)

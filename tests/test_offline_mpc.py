@@ -30,7 +30,7 @@ def test_one_level_without_active_constraint_is_the_lqr_gain():
     P = solve_discrete_are(A, B, np.eye(2), Rl)
     K = np.linalg.solve(Rl + B.T @ P @ B, B.T @ P @ A)
     x = np.array([0.3, -0.2])
-    off = OfflineRobustMPC([(A, B)], np.eye(2), Rl, 1e4, [x], strict=0.0)
+    off = OfflineRobustMPC([(A, B)], np.eye(2), Rl, 1e4, [x], strict=1e-6)
     sol = off.solve(x)
     assert sol.status == "optimal" and sol.certified
     np.testing.assert_allclose(sol.F, -K, rtol=1e-3, atol=1e-5)

@@ -79,7 +79,7 @@ def test_where_the_limit_cannot_hold_the_hard_form_fails_and_the_soft_form_relax
     """A stroke of 3 cm moving at 1 m/s against a 1 cm limit: no gain keeps it."""
     x = np.array([0.0, -1.0, 0.03, 1.0]) / SX
     hard = mpc(0.01).solve(x)
-    assert hard.status == "failed" and not hard.certified
+    assert hard.status == "infeasible" and not hard.certified
     soft = mpc(0.01, soft=True).solve(x)
     assert soft.certified and soft.slack > 0.005
 

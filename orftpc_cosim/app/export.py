@@ -31,6 +31,7 @@ from master.outdir import claimed
 from master.ssp import export_ssp
 from orftpc_cosim.app.runner import build_systems
 from orftpc_cosim.app.scenario import BUILTIN_PLANTS, Scenario
+from orftpc_cosim.control.solution import SOLVE_PATHS, STATUS_CODES
 from orftpc_cosim.errors import ScenarioError
 from orftpc_cosim.model.quarter_car import STATE_NAMES
 
@@ -73,8 +74,10 @@ def _variables(name: str, slave, sensors: list[str]) -> list[dict]:
             return f"{what} of sensor {j + 1} ({sensors[j]})", sensor_units[j]
         table = {
             "u": ("actuator force", "N"),
-            "mpc_status": ("MPC status code: 0 optimal, 1 skipped, 2 inaccurate, 3 failed, "
-                           "4 outside", "1"),
+            "mpc_status": ("MPC status code: " + ", ".join(
+                f"{code} {name}" for name, code in STATUS_CODES.items()), "1"),
+            "mpc_solver": ("the solve that gave the gain: 0 none, " + ", ".join(
+                f"{code} {name}" for name, code in SOLVE_PATHS.items()), "1"),
             "gamma": ("cost bound of the gain used (0 before the first certified solve)", "1"),
             "output_slack": ("how far the certified stroke bound lies beyond its limit", "m"),
             "w": ("road velocity (preview)", "m/s"),

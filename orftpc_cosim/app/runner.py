@@ -200,9 +200,11 @@ def run_scenario(scn: Scenario, out: Path | None, base: Path, progress=None,
             ctrl = system.components["controller"]
             st = np.asarray(ctrl.solve_times)
             m.update(mpc_status_counts=ctrl.counts, observer=v.settings.observer,
-                     mpc=v.settings.mpc,
+                     mpc=v.settings.mpc, mpc_clipped=int(ctrl.mpc.clipped),
                      solve_time_median_ms=float(np.median(st) * 1e3),
                      solve_time_p95_ms=float(np.percentile(st, 95) * 1e3))
+            if ctrl.solver_path:
+                m.update(mpc_solver_paths=dict(ctrl.mpc.paths))
             if ctrl.design is not None:
                 m.update(observer_gamma=ctrl.design.gamma, observer_margin=ctrl.design.margin)
             if ctrl.constrained:

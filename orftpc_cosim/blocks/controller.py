@@ -12,7 +12,7 @@ import numpy as np
 from master.component import Port, PythonSlave
 from orftpc_cosim.blocks.settings import ORFTPCSettings
 from orftpc_cosim.control.lqr import lqr_gain
-from orftpc_cosim.control.solution import STATUS_CODES
+from orftpc_cosim.control.solution import SOLVE_PATHS, STATUS_CODES
 from orftpc_cosim.errors import ScenarioError
 from orftpc_cosim.estimation.descriptor import DescriptorObserver
 from orftpc_cosim.estimation.dynamic_fault import DynamicFaultObserver
@@ -87,10 +87,12 @@ class ORFTPCController(PythonSlave):
     each; observer and MPC work in normalized coordinates only.
 
     Inputs ``y_f[1..ny]`` (``x[1..nx]`` for ``true-state``), ``w`` with preview. Outputs ``u``
-    and the diagnostics ``mpc_status`` (:data:`~orftpc_cosim.control.online.STATUS_CODES`),
-    ``gamma`` (0 until the first certified solve), ``rho[r]``, ``xhat[i]``, ``fhat[j]``, and
-    with output constraints ``output_slack`` [m] (how far the certified bound of the sample's
-    gain lies beyond its limit; 0 when it holds).
+    and the diagnostics ``mpc_status`` (:data:`~orftpc_cosim.control.solution.STATUS_CODES`),
+    ``gamma`` (0 until the first certified solve), ``rho[r]``, ``xhat[i]``, ``fhat[j]``, with
+    output constraints ``output_slack`` [m] (how far the certified bound of the sample's
+    gain lies beyond its limit; 0 when it holds), and with ``solver = "ipm"`` ``mpc_solver``
+    (the solve that gave the sample's gain, :data:`~orftpc_cosim.control.solution.SOLVE_PATHS`;
+    0 for none).
     Solve times go to :attr:`solve_times` (for the metrics, never the trace).
 
     Parameters
@@ -162,10 +164,14 @@ class ORFTPCController(PythonSlave):
         else:
             self.mpc = RobustMPC(*args, lyapunov=settings.lyapunov,
                                  disturbance_weight=settings.disturbance_weight,
-                                 fast=settings.fast, **extra)
+                                 fast=settings.fast, solver=settings.solver, **extra)
         self.constrained = bool(outputs)
         if self.constrained:
             self.outputs["output_slack"] = Port("output_slack", unit="m")
+        # which solve gave the gain, when there are fallbacks (SOLVE_PATHS; 0: none)
+        self.solver_path = settings.mpc == "online" and settings.solver == "ipm"
+        if self.solver_path:
+            self.outputs["mpc_solver"] = Port("mpc_solver")
         self.u_limit, self.enabled = float(settings.umax), True
         self._out = dict.fromkeys(self.outputs, 0.0)
         self._applied: tuple[np.ndarray, np.ndarray] | None = None  # u_n, w of the last sample
@@ -209,6 +215,8 @@ class ORFTPCController(PythonSlave):
         out.update({f"fhat[{j + 1}]": float(v) for j, v in enumerate(m.Sy @ fn)})
         if self.constrained:
             out["output_slack"] = self.slacks[-1]
+        if self.solver_path:
+            out["mpc_solver"] = float(SOLVE_PATHS.get(sol.path, 0))
         return out
 
     def get_outputs(self) -> dict[str, float]:

@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from orftpc_cosim.control.solution import LYAPUNOV
+from orftpc_cosim.control.solution import LYAPUNOV, SOLVERS
 from orftpc_cosim.model.lpv import QUARTER_CAR_SX
 
 if TYPE_CHECKING:
@@ -58,6 +58,9 @@ class ORFTPCSettings:
     """Normalization ``Sx`` of the state."""
     fast: bool = True
     """Use the compiled fast path of :class:`~orftpc_cosim.control.online.RobustMPC`."""
+    solver: str = "clarabel"
+    """The online MPC's solver: ``"clarabel"`` or ``"ipm"`` (the warm-started interior-point
+    method, :mod:`~orftpc_cosim.control.ipm`, with a cold start and Clarabel as fallbacks)."""
     mpc: str = "online"
     """``"online"`` (method.md 5.2, one LMI solve per sample) or ``"offline"`` (5.3, Wan &
     Kothare's nested ellipsoids: the real-time mode)."""
@@ -128,6 +131,9 @@ class ORFTPCSettings:
              or positive(self.disturbance_weight), f"a number in (0, {LARGEST:g}] or absent")
         need("state_scale", isinstance(self.state_scale, list) and len(self.state_scale) == 4
              and all(positive(v) for v in self.state_scale), "4 numbers > 0 (one per state)")
+        if self.solver not in SOLVERS:
+            out.append(f"controller solver {self.solver!r} is unknown; expected one of "
+                       f"{list(SOLVERS)}")
         if self.mpc not in MPC_MODES:
             out.append(f"controller mpc {self.mpc!r} is unknown; expected one of "
                        f"{list(MPC_MODES)}")

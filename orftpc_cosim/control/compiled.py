@@ -1,16 +1,17 @@
 r"""Re-solving a parametrized cvxpy problem without cvxpy: its compiled Clarabel data.
 
-The robust MPC is built once with its parameters (the state, the input bound, the
-disturbance scale, the tightening) entering only the constant vector of the conic program,
-affinely:
+The robust MPC is built once with its parameters (the state, the state's norm, the
+disturbance scale, the output bounds, the tightening) entering the conic program affinely:
 
 .. math::
 
-    b(p) = b_0 + B_p p, \qquad \min c^T z \;\text{s.t.}\; A z + s = b(p),\; s \in \mathcal K.
+    b(p) = b_0 + B_p p, \quad A(p) = A_0 + \sum_k p_k \Delta A_k, \qquad
+    \min c^T z \;\text{s.t.}\; A(p) z + s = b(p),\; s \in \mathcal K.
 
-:class:`CompiledProblem` extracts ``c``, ``A``, the cones, ``b_0`` and ``B_p`` (one column per
-parameter entry, by differences at unit parameters) and solves with Clarabel directly: one
-small product per sample instead of cvxpy's canonicalization. This module is the only user of
+:class:`CompiledProblem` extracts ``c``, ``A_0``, the cones, ``b_0``, ``B_p`` (one column per
+parameter entry, by differences at unit parameters) and the few ``Delta A_k`` that are not zero
+(the state's norm in the input LMI), and solves with Clarabel directly: one small product per
+sample instead of cvxpy's canonicalization. This module is the only user of
 cvxpy's internals (``get_problem_data``, the parameter map, ``dims_to_solver_cones``).
 """
 
@@ -77,12 +78,18 @@ class CompiledProblem:
 
         zero = [np.zeros(p.shape) if p.shape else 0.0 for p in parameters]
         _, _, A0, b0 = b_of(zero)
-        cols = []
+        A0 = sparse.csc_matrix(A0)
+        cols, self.dA = [], []
         for k, p in enumerate(parameters):
             for e in (np.eye(p.size) if p.shape else [1.0]):
                 values = list(zero)
                 values[k] = e
-                cols.append(b_of(values)[3] - b0)
+                _, _, Ak, bk = b_of(values)
+                cols.append(bk - b0)
+                delta = sparse.csc_matrix(Ak) - A0
+                delta.eliminate_zeros()
+                if delta.nnz:
+                    self.dA.append((len(cols) - 1, sparse.csc_matrix(-delta)))
         self.b0, self.Bp = b0, np.column_stack(cols)
         self.n_parameters = sum(sizes)
         self.columns = pp.var_id_to_col
@@ -91,8 +98,24 @@ class CompiledProblem:
         settings.verbose = False
         for k, v in (solver_options or {}).items():
             setattr(settings, k, v)
-        self._data = (sparse.csc_matrix((q.size, q.size)), q, sparse.csc_matrix(-A0),
-                      dims_to_solver_cones(data[ConicSolver.DIMS]), settings)
+        self.c, self.A0 = q, sparse.csc_matrix(-A0)
+        #: cvxpy's cone dimensions (``zero``, ``nonneg``, ``psd``, ...).
+        self.dims = data[ConicSolver.DIMS]
+        self.cones = dims_to_solver_cones(self.dims)
+        self._data = (sparse.csc_matrix((q.size, q.size)), settings)
+
+    def data(self, values: np.ndarray) -> tuple:
+        """``A(p)`` (sparse) and ``b(p)`` at the parameter values.
+
+        Parameters
+        ----------
+        values : ndarray
+            The parameters' values, concatenated.
+        """
+        A = self.A0
+        for k, dA in self.dA:
+            A = A + values[k] * dA
+        return A, self.b0 + self.Bp @ values
 
     def solve(self, values: np.ndarray) -> Solve:
         """Solve at the parameter values (concatenated in the order of ``parameters``).
@@ -102,9 +125,9 @@ class CompiledProblem:
         values : ndarray
             The parameters' values, concatenated.
         """
-        P, q, A, cones, settings = self._data
-        b = self.b0 + self.Bp @ values
-        sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
+        P, settings = self._data
+        A, b = self.data(values)
+        sol = clarabel.DefaultSolver(P, self.c, A, b, self.cones, settings).solve()
         return Solve(np.asarray(sol.x), str(sol.status), float(sol.solve_time),
                      int(sol.iterations))
 

@@ -6,7 +6,8 @@ For a state ``x`` (the unit state ``d`` of the rescaled problem, see
 .. math::
 
     \begin{bmatrix} 1 & d^T \\ d & M_r \end{bmatrix} \succeq 0, \quad
-    \begin{bmatrix} Z & Y \\ Y^T & XX - M_r \end{bmatrix} \succeq 0 \quad \forall r,
+    \begin{bmatrix} \hat Z & s Y \\ s Y^T & XX - M_r \end{bmatrix} \succeq 0 \quad
+    \forall r, \qquad \hat Z_{ii} \le 1,
 
 .. math::
 
@@ -19,7 +20,12 @@ For a state ``x`` (the unit state ``d`` of the rescaled problem, see
     \end{bmatrix} \succeq 0 \quad \forall (r, j)
 
 (the ``mu_d`` row and column only with a disturbance weight; one ``j`` per ``r`` with a common
-Lyapunov matrix, where ``M_r = X``), and for constrained outputs ``z = C_z x``,
+Lyapunov matrix, where ``M_r = X`` and the state and input LMIs are one each). The input LMI
+is Kothare's ``[Z, Y; Y^T, X^T + X - M_r] >= 0``, ``Z_ii <= 1 / s^2`` of the problem scaled to
+the unit state (``s = |x|``), written after the congruence ``diag(s I, I)`` with
+``Zhat = s^2 Z``: its bound is 1 at every state, where ``1 / s^2`` made the small states'
+problems ill-conditioned; with one input ``Zhat = 1`` (tightened: ``1 - eps``) is no variable
+at all. And for constrained outputs ``z = C_z x``,
 ``|z_j| <= z_max,j`` (Kothare et al. 1996, section 4.2.2):
 
 .. math::
@@ -51,14 +57,10 @@ from collections.abc import Sequence
 import cvxpy as cp
 import numpy as np
 
-#: The certificate passes when every LMI's smallest eigenvalue (relative to its largest entry,
-#: see :func:`certificate_margin`) is at least ``-CERTIFICATE_TOL``.
-CERTIFICATE_TOL = 1e-7
-
 
 def mpc_lmis(lib, d_col, g, X, XX, Y, M: Sequence, Z, A: Sequence, B: Sequence,
              D: Sequence, Qh: np.ndarray, Rh: np.ndarray, mu_d: float | None, dscale,
-             common: bool, Cz: np.ndarray | None = None, Zo=None) -> list:
+             common: bool, Cz: np.ndarray | None = None, Zo=None, uscale=1.0) -> list:
     r"""The LMI matrices of the module docstring, in the order: for every ``r`` the state and
     the input LMI, then for every ``(r, j)`` the cost LMI, then for every ``r`` the output
     LMI (with ``Cz``).
@@ -72,7 +74,7 @@ def mpc_lmis(lib, d_col, g, X, XX, Y, M: Sequence, Z, A: Sequence, B: Sequence,
     g : expression or float
         ``gamma``.
     X, XX, Y, Z : expressions or ndarrays
-        ``X`` (nx, nx), ``X + X^T``, ``Y`` (nu, nx), ``Z`` (nu, nu).
+        ``X`` (nx, nx), ``X + X^T``, ``Y`` (nu, nx), ``Zhat`` (nu, nu).
     M : sequence of expressions or ndarrays, shape (nx, nx)
         ``M_r`` per vertex (the same matrix repeated with a common Lyapunov matrix).
     A, B, D : sequence of ndarray
@@ -89,6 +91,8 @@ def mpc_lmis(lib, d_col, g, X, XX, Y, M: Sequence, Z, A: Sequence, B: Sequence,
         Constrained outputs; none without.
     Zo : expression or ndarray, shape (nz, nz), optional
         The output bound matrix ``Z_o``.
+    uscale : expression or float
+        ``s`` of the input LMI (the state's norm).
 
     Returns
     -------
@@ -101,9 +105,10 @@ def mpc_lmis(lib, d_col, g, X, XX, Y, M: Sequence, Z, A: Sequence, B: Sequence,
     nq, nrr = Qh.shape[0], Rh.shape[0]
     zeros = np.zeros
     out = []
-    for r in range(nr):
+    sY = uscale * Y
+    for r in range(1 if common else nr):  # with a common M_r = X these are one LMI each
         out.append(("state", block([[np.ones((1, 1)), d_col.T], [d_col, M[r]]])))
-        out.append(("input", block([[Z, Y], [Y.T, XX - M[r]]])))
+        out.append(("input", block([[Z, sY], [sY.T, XX - M[r]]])))
     QX, RY = Qh @ X, Rh @ Y
     gq, gr = g * np.eye(nq), g * np.eye(nrr)
     for r in range(nr):
@@ -137,33 +142,31 @@ def mpc_lmis(lib, d_col, g, X, XX, Y, M: Sequence, Z, A: Sequence, B: Sequence,
 
 def certificate_margin(d, g, X, Y, M: Sequence, Z, A, B, D, Qh, Rh, mu_d, ubound: float,
                        dscale: float, common: bool, Cz: np.ndarray | None = None, Zo=None,
-                       zbound=None) -> float:
-    """Smallest eigenvalue over every LMI of :func:`mpc_lmis` at a candidate solution, each
-    relative to its largest entry, and of ``ubound - Z_ii``, ``zbound_j - (Z_o)_jj`` and
-    ``gamma``; at least ``-CERTIFICATE_TOL`` passes.
+                       zbound=None, uscale: float = 1.0) -> float:
+    """Smallest eigenvalue over every LMI of :func:`mpc_lmis` at a candidate solution, and
+    the smallest of ``ubound - Zhat_ii``, ``zbound_j - (Z_o)_jj`` and ``gamma``: absolute (in
+    the units of the problem scaled to the unit state), so the candidate satisfies the LMIs
+    when it is ``>= 0``.
 
     Parameters
     ----------
     d : ndarray, shape (nx,)
         Unit state.
     g, X, Y, M, Z
-        The candidate: gamma, X, Y, M_r per vertex, Z.
-    A, B, D, Qh, Rh, mu_d, dscale, common
+        The candidate: gamma, X, Y, M_r per vertex, Zhat.
+    A, B, D, Qh, Rh, mu_d, dscale, common, uscale
         As :func:`mpc_lmis`.
     ubound : float
-        Bound on ``Z_ii``.
+        Bound on ``Zhat_ii``.
     Cz, Zo : ndarray, optional
         Constrained outputs and the output bound matrix of the candidate.
     zbound : ndarray, optional
         Bound on each ``(Z_o)_jj`` (with the slack of the soft form added).
     """
-    worst = min((ubound - float(np.max(np.diag(Z)))) / max(1.0, ubound), g)
+    worst = min(ubound - float(np.max(np.diag(Z))), g)
     if Cz is not None and len(Cz):
-        zb = np.asarray(zbound, float)
-        worst = min(worst, float(np.min((zb - np.diag(Zo)) / np.maximum(1.0, zb))))
+        worst = min(worst, float(np.min(np.asarray(zbound, float) - np.diag(Zo))))
     for _, m in mpc_lmis(np, d[:, None], g, X, X + X.T, Y, M, Z, A, B, D, Qh, Rh, mu_d,
-                         dscale, common, Cz, Zo):
-        m = 0.5 * (m + m.T)
-        worst = min(worst, float(np.min(np.linalg.eigvalsh(m)))
-                    / max(1.0, float(np.max(np.abs(m)))))
+                         dscale, common, Cz, Zo, uscale):
+        worst = min(worst, float(np.linalg.eigvalsh(0.5 * (m + m.T))[0]))
     return worst

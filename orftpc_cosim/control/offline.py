@@ -145,6 +145,9 @@ class OfflineRobustMPC:
         self.F = self.levels[0].F * 0.0
         self.gamma = float("nan")
         self.counts = dict.fromkeys(STATUS_CODES, 0)
+        #: Samples whose ``u`` the final clipping changed (only outside the levels, or with a
+        #: disturbance row, whose ellipsoids are not invariant).
+        self.clipped = 0
 
     def _design(self, x: np.ndarray, inside, strict: float) -> LMISolution:
         """One level: when the certificate check fails, retry with the LMIs tightened 10 and
@@ -215,7 +218,10 @@ class OfflineRobustMPC:
         self.F = np.diag(self.umax) @ Fn
         self.gamma = self.levels[max(i, 0)].gamma
         self.counts[status] += 1
-        u = np.clip(self.F @ np.asarray(x, float).reshape(self.nx), -self.umax, self.umax)
+        raw = self.F @ np.asarray(x, float).reshape(self.nx)
+        u = np.clip(raw, -self.umax, self.umax)
+        clipped = bool(np.any(u != raw))
+        self.clipped += clipped
         return MPCSolution(u=u, F=self.F.copy(), gamma=self.gamma, status=status,
                            solve_time=time.perf_counter() - t0, certified=i >= 0,
-                           slack=self.levels[max(i, 0)].slack)
+                           slack=self.levels[max(i, 0)].slack, clipped=clipped)

@@ -29,8 +29,16 @@ import cvxpy as cp
 import numpy as np
 
 from orftpc_cosim.control.compiled import CompiledProblem
-from orftpc_cosim.control.lmi import CERTIFICATE_TOL, certificate_margin, mpc_lmis
-from orftpc_cosim.control.solution import LYAPUNOV, STATUS_CODES, LMISolution, MPCSolution
+from orftpc_cosim.control.ipm import InteriorPoint
+from orftpc_cosim.control.lmi import certificate_margin, mpc_lmis
+from orftpc_cosim.control.solution import (
+    LYAPUNOV,
+    SOLVE_PATHS,
+    SOLVERS,
+    STATUS_CODES,
+    LMISolution,
+    MPCSolution,
+)
 from orftpc_cosim.errors import DimensionError, InfeasibleLMIError, SettingError
 from orftpc_cosim.model.lpv import as_matrix
 
@@ -41,8 +49,9 @@ class Candidate:
 
     Attributes
     ----------
-    solved, almost : bool
-        Clarabel's "Solved" and "AlmostSolved".
+    outcome : str
+        ``"solved"``, ``"inaccurate"`` (Clarabel's "almost solved"), ``"infeasible"`` or
+        ``"stall"`` (anything else: iteration limit, numerical trouble).
     gamma : float
         Scaled cost bound.
     X, Y, Z : ndarray or None
@@ -50,17 +59,18 @@ class Candidate:
     M : list of ndarray
         ``M_r``.
     solver_time : float
-        Clarabel's own time [s].
+        The solvers' own time [s].
     iterations : int
-        Clarabel's iterations.
+        Their iterations.
     Zo : ndarray or None
         Output bound matrix (with output constraints).
     sigma : ndarray or None
         Slack of the soft output bounds.
+    path : str
+        Which solve gave it: ``"ipm"`` (warm-started), ``"ipm-cold"`` or ``"clarabel"``.
     """
 
-    solved: bool
-    almost: bool
+    outcome: str
     gamma: float
     X: np.ndarray | None
     Y: np.ndarray | None
@@ -70,6 +80,16 @@ class Candidate:
     iterations: int = 0
     Zo: np.ndarray | None = None
     sigma: np.ndarray | None = None
+    path: str = "clarabel"
+
+
+def _clarabel_outcome(status: str) -> str:
+    """Clarabel's status as a :class:`Candidate` outcome."""
+    if status == "Solved":
+        return "solved"
+    if status == "AlmostSolved":
+        return "inaccurate"
+    return "infeasible" if "PrimalInfeasible" in status else "stall"
 
 
 def _psd_sqrt(M: np.ndarray) -> np.ndarray:
@@ -130,8 +150,8 @@ class _Program:
         self.common = mpc.lyapunov == "common"
         self.x = cp.Parameter(nx, name="d")
         self.x.value = np.ones(nx)
-        self.ubound = cp.Parameter(nonneg=True, name="ubound")
-        self.ubound.value = 1.0
+        self.uscale = cp.Parameter(nonneg=True, name="uscale")
+        self.uscale.value = 1.0
         self.dscale = cp.Parameter(nonneg=True, name="dscale")
         self.dscale.value = 1.0
         self.eps = cp.Parameter(nonneg=True, name="strict")
@@ -139,7 +159,9 @@ class _Program:
         self.g = cp.Variable(name="gamma")
         self.X = cp.Variable((nx, nx), name="X")
         self.Y = cp.Variable((nu, nx), name="Y")
-        self.Z = _SymVar(nu)
+        # Zhat of the input LMI: with one input fixed at its bound (module lmi)
+        self.Z = _SymVar(nu) if nu > 1 else None
+        Zhat = self.Z.expr if self.Z is not None else (1 - self.eps) * np.ones((1, 1))
         self.Msym = [_SymVar(nx)] if self.common else [_SymVar(nx) for _ in mpc.A]
         if self.common:
             X = self.Msym[0].expr
@@ -148,7 +170,9 @@ class _Program:
             M, X = [m.expr for m in self.Msym], self.X
             XX = X + X.T
         xcol = cp.reshape(self.x, (nx, 1), order="F")
-        cons = [self.g >= 0, cp.diag(self.Z.expr) <= self.ubound]
+        cons = [self.g >= 0]
+        if self.Z is not None:
+            cons.append(cp.diag(self.Z.expr) <= 1 - self.eps)
         objective = self.g
         nz = len(mpc.zmax)
         self.Zo = _SymVar(nz) if nz else None
@@ -156,7 +180,7 @@ class _Program:
         # attributes, and the compiled path reads this one by its id
         self.sigma = cp.Variable(nz, name="sigma") if nz and soft else None
         self.zbound = cp.Parameter(nz, nonneg=True, name="zbound") if nz else None
-        parameters = [self.x, self.ubound, self.dscale]
+        parameters = [self.x, self.uscale, self.dscale]
         if nz:
             self.zbound.value = np.ones(nz)
             bound = self.zbound + self.sigma if soft else self.zbound
@@ -165,10 +189,10 @@ class _Program:
             if soft:
                 cons.append(self.sigma >= 0)
                 objective = self.g + mpc.slack_weight * cp.sum(self.sigma)
-        for kind, m in mpc_lmis(cp, xcol, self.g, X, XX, self.Y, M, self.Z.expr, mpc._An,
+        for kind, m in mpc_lmis(cp, xcol, self.g, X, XX, self.Y, M, Zhat, mpc._An,
                                 mpc._Bn, mpc._Dn, mpc._Qh, mpc._Rh, mpc.mu_d, self.dscale,
                                 self.common, mpc.Cz if nz else None,
-                                self.Zo.expr if nz else None):
+                                self.Zo.expr if nz else None, self.uscale):
             if kind in ("cost", "output"):
                 m = 0.5 * (m + m.T)
             cons.append(m >> self.eps * np.eye(m.shape[0]))
@@ -176,48 +200,84 @@ class _Program:
         self.strict = mpc.strict
         self.compiled = (CompiledProblem(self.problem, parameters, {self.eps: mpc.strict},
                                          mpc.solver_options) if mpc.fast else None)
+        self.ipm = None
+        if mpc.solver == "ipm":
+            c = self.compiled
+            if c.dims.zero or c.dims.soc or c.dims.exp or c.dims.p3d:
+                raise SettingError("solver 'ipm' handles nonnegative and PSD cones only; "
+                                   f"this problem has {c.dims}")
+            self.ipm = InteriorPoint(c.c, c.dims.nonneg, c.dims.psd, **mpc.ipm_options)
 
-    def candidate_fast(self, d: np.ndarray, ubound: float, dscale: float,
+    def zhat(self, x: np.ndarray | None = None) -> np.ndarray:
+        """``Zhat`` of a solution vector (cvxpy's values when ``x`` is ``None``)."""
+        if self.Z is None:
+            return np.full((1, 1), 1 - self.eps.value)
+        if x is None:
+            return self.Z.value_of(self.Z.var.value)
+        return self.Z.value_of(self.compiled.value(self.Z.var, x))
+
+    def candidate_fast(self, d: np.ndarray, uscale: float, dscale: float,
                        zbound: np.ndarray) -> Candidate:
-        """Solve the compiled data at these parameters."""
+        """Solve the compiled data at these parameters: with Clarabel, or with the
+        interior-point method warm-started, then cold-started, then Clarabel (the first
+        solve that ends solved, or, cold, infeasible)."""
         c = self.compiled
-        s = c.solve(np.r_[d, ubound, dscale, zbound])
-        Ms = [m.value_of(c.value(m.var, s.x)) for m in self.Msym]
-        X = Ms[0] if self.common else c.value(self.X, s.x)
-        Zo = self.Zo.value_of(c.value(self.Zo.var, s.x)) if self.Zo is not None else None
-        sigma = c.value(self.sigma, s.x) if self.sigma is not None else None
-        return Candidate("Solved" in s.status and "Almost" not in s.status,
-                         "AlmostSolved" in s.status, float(c.value(self.g, s.x)), X,
-                         c.value(self.Y, s.x), Ms, self.Z.value_of(c.value(self.Z.var, s.x)),
-                         s.solver_time, s.iterations, Zo, sigma)
+        values = np.r_[d, uscale, dscale, zbound]
+        if self.ipm is not None:
+            t0, iterations = time.perf_counter(), 0
+            A, b = c.data(values)
+            A = A.toarray()
+            for path, warm in (("ipm", True), ("ipm-cold", False)):
+                if warm and self.ipm.warm is None:
+                    continue
+                r = self.ipm.solve(A, b, warm=warm)
+                iterations += r.iterations
+                if r.status == "solved" or (r.status == "infeasible" and not warm):
+                    return self._candidate(r.x, r.status, time.perf_counter() - t0,
+                                           iterations, path)
+        s = c.solve(values)
+        return self._candidate(s.x, _clarabel_outcome(s.status), s.solver_time, s.iterations,
+                               "clarabel")
 
-    def candidate_naive(self, d: np.ndarray, ubound: float, dscale: float,
+    def _candidate(self, x: np.ndarray, outcome: str, solver_time: float, iterations: int,
+                   path: str) -> Candidate:
+        c = self.compiled
+        Ms = [m.value_of(c.value(m.var, x)) for m in self.Msym]
+        X = Ms[0] if self.common else c.value(self.X, x)
+        Zo = self.Zo.value_of(c.value(self.Zo.var, x)) if self.Zo is not None else None
+        sigma = c.value(self.sigma, x) if self.sigma is not None else None
+        return Candidate(outcome, float(c.value(self.g, x)), X, c.value(self.Y, x), Ms,
+                         self.zhat(x), solver_time, iterations, Zo, sigma, path)
+
+    def candidate_naive(self, d: np.ndarray, uscale: float, dscale: float,
                         zbound: np.ndarray) -> Candidate:
         """Solve through ``Problem.solve`` at these parameters."""
-        self.x.value, self.ubound.value, self.dscale.value = d, ubound, dscale
+        self.x.value, self.uscale.value, self.dscale.value = d, uscale, dscale
         if self.zbound is not None:
             self.zbound.value = zbound
         self.eps.value = self.strict
         try:
             self.problem.solve(solver=cp.CLARABEL)
         except cp.SolverError:
-            return Candidate(False, False, np.nan, None, None, [], None)
-        if self.g.value is None:
-            return Candidate(False, False, np.nan, None, None, [], None)
-        stats = self.problem.solver_stats
+            return Candidate("stall", np.nan, None, None, [], None)
         st = self.problem.status
-        return self.values(st == cp.OPTIMAL, st == cp.OPTIMAL_INACCURATE,
+        if st in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+            return Candidate("infeasible", np.nan, None, None, [], None)
+        if self.g.value is None:
+            return Candidate("stall", np.nan, None, None, [], None)
+        stats = self.problem.solver_stats
+        return self.values("solved" if st == cp.OPTIMAL else "inaccurate",
                            stats.solve_time or 0.0, stats.num_iters or 0)
 
-    def values(self, solved: bool, almost: bool, solver_time: float = 0.0,
+    def values(self, outcome: str, solver_time: float = 0.0,
                iterations: int = 0) -> Candidate:
         """The candidate of the last cvxpy solve."""
         Ms = [m.value_of(m.var.value) for m in self.Msym]
         X = Ms[0] if self.common else self.X.value
         Zo = self.Zo.value_of(self.Zo.var.value) if self.Zo is not None else None
         sigma = np.asarray(self.sigma.value) if self.sigma is not None else None
-        return Candidate(solved, almost, float(self.g.value), X, self.Y.value, Ms,
-                         self.Z.value_of(self.Z.var.value), solver_time, iterations, Zo, sigma)
+        return Candidate(outcome, float(self.g.value), X, self.Y.value, Ms, self.zhat(),
+                         solver_time, iterations, Zo, sigma)
 
 
 class RobustMPC:
@@ -241,7 +301,14 @@ class RobustMPC:
         Below this ``|x|`` the solve is skipped and the last gain kept (the problem is
         homogeneous and degenerate at ``x = 0``).
     fast : bool
-        Re-solve the compiled Clarabel instance directly (default) or call ``Problem.solve``.
+        Re-solve the compiled data directly (default) or call ``Problem.solve`` (Clarabel).
+    solver : {"clarabel", "ipm"}
+        The online solver of the compiled data: Clarabel, or the warm-started interior-point
+        method of :mod:`~orftpc_cosim.control.ipm` (then a cold start, then Clarabel, as
+        fallbacks; :attr:`paths` counts which gave each gain). Design solves (:meth:`design`)
+        always use Clarabel.
+    ipm_options : dict, optional
+        Keyword arguments of :class:`~orftpc_cosim.control.ipm.InteriorPoint`.
     strict : float
         Every LMI of the scaled problem is posed as ``>= strict I`` and the input bound as
         ``Z_ii <= (1 - strict) / s^2``: a slightly tighter problem whose solution passes the
@@ -276,12 +343,19 @@ class RobustMPC:
                  disturbance_weight: float | None = None, min_norm: float = 1e-3,
                  fast: bool = True, strict: float = 1e-4, solver_options: dict | None = None,
                  output_constraints: Sequence | None = None, soft: bool = True,
-                 slack_weight: float = 1e3):
+                 slack_weight: float = 1e3, solver: str = "clarabel",
+                 ipm_options: dict | None = None):
         self._arguments = dict(vertices=vertices, Q=Q, R=R, umax=umax, lyapunov=lyapunov,
                                disturbance_weight=disturbance_weight, min_norm=min_norm,
                                fast=fast, strict=strict, solver_options=solver_options,
                                output_constraints=output_constraints, soft=soft,
-                               slack_weight=slack_weight)
+                               slack_weight=slack_weight, solver=solver,
+                               ipm_options=ipm_options)
+        if solver not in SOLVERS:
+            raise SettingError(f"solver {solver!r} is unknown; expected one of {list(SOLVERS)}")
+        if solver == "ipm" and not fast:
+            raise SettingError("solver 'ipm' needs fast=True (it solves the compiled data)")
+        self.solver, self.ipm_options = solver, dict(ipm_options or {})
         self.A, self.B, self.D = _vertices(vertices)
         nx, nu = self.A[0].shape[0], self.B[0].shape[1]
         if lyapunov not in LYAPUNOV:
@@ -326,6 +400,11 @@ class RobustMPC:
         self.F = np.zeros((nu, nx))
         self.gamma = float("nan")
         self.counts = dict.fromkeys(STATUS_CODES, 0)
+        #: Samples whose gain came from each solve (``"ipm"`` warm-started, ``"ipm-cold"``,
+        #: ``"clarabel"``, the last a fallback of ``solver="ipm"``).
+        self.paths = dict.fromkeys(SOLVE_PATHS, 0)
+        #: Samples whose ``u`` the final clipping changed.
+        self.clipped = 0
 
     def __getstate__(self) -> dict:
         """Pickled as its arguments and its state between samples (the last certified gain,
@@ -352,7 +431,7 @@ class RobustMPC:
         normalized by their limits: ``(1 - eps) / s^2``."""
         return np.full(len(self.zmax), (1 - eps) / sc**2)
 
-    def certificate_margin(self, d, g, X, Y, Ms, Z, ubound: float = 1.0,
+    def certificate_margin(self, d, g, X, Y, Ms, Z, uscale: float = 1.0,
                            dscale: float = 1.0, Zo=None, zbound=None) -> float:
         """:func:`~orftpc_cosim.control.lmi.certificate_margin` of a candidate of the scaled
         problem (see :meth:`design`).
@@ -361,17 +440,17 @@ class RobustMPC:
         ----------
         d, g, X, Y, Ms, Z
             The candidate (see :func:`~orftpc_cosim.control.lmi.certificate_margin`).
-        ubound, dscale : float
-            Input bound and disturbance scale of the scaled problem.
+        uscale, dscale : float
+            ``s`` of the input LMI and the disturbance scale of the scaled problem.
         Zo, zbound : ndarray, optional
             Output bound matrix and the output bounds (with outputs).
         """
         M = Ms * len(self.A) if self.lyapunov == "common" else Ms
         nz = len(self.zmax)
         return certificate_margin(d, g, X, Y, M, Z, self._An, self._Bn, self._Dn, self._Qh,
-                                  self._Rh, self.mu_d or 0.0, ubound, dscale,
+                                  self._Rh, self.mu_d or 0.0, 1.0, dscale,
                                   self.lyapunov == "common", self.Cz if nz else None, Zo,
-                                  zbound)
+                                  zbound, uscale)
 
     def design(self, x, inside: Sequence[np.ndarray] | None = None,
                strict: float | None = None) -> LMISolution:
@@ -383,8 +462,9 @@ class RobustMPC:
         constant ``1``, the input bound and ``D_r``: with ``s = |x|`` and ``d = x / s``,
         the substitution ``(gamma, X, Y, M_r, Z) = s^2 (...)~`` (and the congruences
         ``diag(1, s)``, ``diag(s, I)``, ``diag(I/s, I, I/s, I, I)``) turns them into the same
-        LMIs at the unit state ``d`` with input bound ``Z~_ii <= 1 / s^2``, ``D_r / s`` and
-        nesting bounds ``inside_r / s^2``. That scaled problem is what Clarabel solves, so
+        LMIs at the unit state ``d`` with input bound ``Z~_ii <= 1 / s^2`` (written as
+        ``Zhat = s^2 Z~``, :mod:`~orftpc_cosim.control.lmi`), ``D_r / s`` and nesting bounds
+        ``inside_r / s^2``. That scaled problem is what Clarabel solves, so
         the small states of an offline sequence are as well posed as the large ones;
         ``F = Y~ X~^-1``, ``gamma = s^2 gamma~``, ``M_r = s^2 M~_r``.
         Parameters
@@ -415,7 +495,7 @@ class RobustMPC:
             return self._design(self._soft, xn, sc, inside, strict)
 
     def _design(self, prog: _Program, xn: np.ndarray, sc: float, inside, strict) -> LMISolution:
-        ub, ds = 1.0 / sc**2, 1.0 / sc
+        ds = 1.0 / sc
         cons = list(prog.problem.constraints)
         bounds = [np.asarray(b, float) / sc**2 for b in inside or []]
         for m, bound in zip(prog.Msym, bounds):
@@ -423,29 +503,31 @@ class RobustMPC:
             cons.append(0.5 * (gap + gap.T) >> prog.eps * np.eye(self.nx))
         eps = self.strict if strict is None else strict
         prog.x.value, prog.dscale.value, prog.eps.value = xn / sc, ds, eps
-        prog.ubound.value = (1 - eps) * ub
+        prog.uscale.value = sc
         zbound = self._zbound_at(sc, eps) if prog.zbound is not None else None
         if zbound is not None:
             prog.zbound.value = zbound
         problem = cp.Problem(prog.problem.objective, cons)
         what = "robust MPC LMI" + (" with the output limits" if zbound is not None else "")
         try:
-            problem.solve(solver=cp.CLARABEL, **self.solver_options)
+            # a design solve affords Clarabel's exact path: without the chordal decomposition,
+            # whose solves end "almost solved" or numerically stuck on these LMIs
+            problem.solve(solver=cp.CLARABEL,
+                          **{"chordal_decomposition_enable": False, **self.solver_options})
         except cp.SolverError as exc:
             raise InfeasibleLMIError(f"{what}: the solver failed ({exc}). "
                                      + self._hint(sc)) from None
         if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
             raise InfeasibleLMIError(f"{what}: solver status {problem.status}. "
                                      + self._hint(sc))
-        c = prog.values(True, False)
-        margin = self.certificate_margin(xn / sc, c.gamma, c.X, c.Y, c.M, c.Z, ub, ds, c.Zo,
-                                         self._relaxed(zbound, c.sigma))
+        c = prog.values("solved")
+        margin = self.certificate_margin(xn / sc, c.gamma, c.X, c.Y, c.M, c.Z, sc, ds, c.Zo,
+                                         self._relaxed(sc, c.sigma))
         for M, bound in zip(c.M, bounds):
-            margin = min(margin, float(np.min(np.linalg.eigvalsh(bound - M)))
-                         / max(1.0, float(np.max(np.abs(bound)))))
-        if margin < -CERTIFICATE_TOL:
-            raise InfeasibleLMIError(f"{what}: certificate margin {margin:.3g} < "
-                                     f"-{CERTIFICATE_TOL:g}. " + self._hint(sc))
+            margin = min(margin, float(np.linalg.eigvalsh(bound - M)[0]))
+        if margin < 0:
+            raise InfeasibleLMIError(f"{what}: certificate margin {margin:.3g} < 0 (an LMI "
+                                     "is violated). " + self._hint(sc))
         return LMISolution(gamma=c.gamma * sc**2, F=np.linalg.solve(c.X.T, c.Y.T).T,
                            M=[sc**2 * M for M in c.M], margin=margin,
                            slack=self._slack(c, sc))
@@ -458,26 +540,25 @@ class RobustMPC:
         bound = np.sqrt(np.maximum(c.Zo.diagonal(), 0.0)) * sc * self.zmax
         return float(np.max(np.maximum(bound - self.zmax, 0.0)))
 
-    @staticmethod
-    def _relaxed(zbound: np.ndarray | None, sigma: np.ndarray | None) -> np.ndarray | None:
-        """The output bounds a candidate is certified against (bound plus slack)."""
-        if zbound is None:
+    def _relaxed(self, sc: float, sigma: np.ndarray | None) -> np.ndarray | None:
+        """The output bounds a candidate is certified against: the limits, untightened, in
+        the scaled problem (``1 / s^2``), plus the slack of the soft form."""
+        if not len(self.zmax):
             return None
-        return zbound + (np.maximum(sigma, 0.0) if sigma is not None else 0.0)
+        return self._zbound_at(sc, 0.0) + (np.maximum(sigma, 0.0) if sigma is not None else 0.0)
 
-    def _certified_gain(self, c: Candidate, d: np.ndarray, sc: float,
-                        zbound: np.ndarray) -> np.ndarray | None:
+    def _certified_gain(self, c: Candidate, d: np.ndarray, sc: float) -> np.ndarray | None:
         """``Y X^-1`` of a candidate that passes the certificate check, else ``None``."""
-        if not (c.solved or c.almost) or c.X is None or not np.all(np.isfinite(c.X)):
+        if c.outcome not in ("solved", "inaccurate") or c.X is None \
+                or not np.all(np.isfinite(c.X)):
             return None
         try:
             Fn = np.linalg.solve(c.X.T, c.Y.T).T
         except np.linalg.LinAlgError:
             return None
-        margin = self.certificate_margin(d, c.gamma, c.X, c.Y, c.M, c.Z, 1.0 / sc**2, 1.0 / sc,
-                                         c.Zo, self._relaxed(zbound if len(zbound) else None,
-                                                             c.sigma))
-        return Fn if margin >= -CERTIFICATE_TOL else None
+        margin = self.certificate_margin(d, c.gamma, c.X, c.Y, c.M, c.Z, sc, 1.0 / sc,
+                                         c.Zo, self._relaxed(sc, c.sigma))
+        return Fn if margin >= 0 else None
 
     def _scaled(self, x) -> tuple[np.ndarray, float]:
         xn = np.asarray(x, float).reshape(self.nx)
@@ -493,10 +574,13 @@ class RobustMPC:
         """Solve at state ``x`` and return the control.
 
         Solves the scaled problem of :meth:`design` (unit state ``d``), where the tightening
-        ``strict`` means the same for every state. A failed or uncertified solve keeps the
-        last certified gain and counts the event in :attr:`counts`; it never raises. ``u``
-        is clipped to ``umax`` as a last guard (without a disturbance row the certificate
-        already implies the bound).
+        ``strict`` means the same for every state. A solve without a certified solution
+        (``"infeasible"``, ``"stall"`` or ``"uncertified"``) keeps the last certified gain; every
+        sample's status is counted in :attr:`counts`, the solve that gave the gain in
+        :attr:`paths`; it never raises. ``u`` is clipped to ``umax``: without a disturbance
+        row the certificate already implies the bound; with one (``disturbance_weight``) the
+        ellipsoid is not invariant, the clipping is what enforces it, and the samples it
+        clips are counted in :attr:`clipped`.
 
         Parameters
         ----------
@@ -506,26 +590,32 @@ class RobustMPC:
         t0 = time.perf_counter()
         x = np.asarray(x, float).reshape(self.nx)
         xn, sc = self._scaled(x)
-        status, certified, solver_time, iters, slack = "skipped", False, 0.0, 0, 0.0
+        status, certified, solver_time, iters, slack, path = "skipped", False, 0.0, 0, 0.0, ""
         if sc >= self.min_norm:
-            status = "failed"
             zbound = self._zbound_at(sc, self.strict)
-            args = (xn / sc, (1 - self.strict) / sc**2, 1.0 / sc, zbound)
+            args = (xn / sc, sc, 1.0 / sc, zbound)
             for prog in (self._hard, self._soft):  # the soft bounds only where hard ones fail
                 if prog is None:
                     break
                 c = prog.candidate_fast(*args) if self.fast else prog.candidate_naive(*args)
                 solver_time, iters = solver_time + c.solver_time, iters + c.iterations
-                Fn = self._certified_gain(c, xn / sc, sc, zbound)
+                Fn = self._certified_gain(c, xn / sc, sc)
                 if Fn is not None:
-                    certified = True
+                    certified, path = True, c.path
                     self.F = np.diag(self.umax) @ Fn
                     self.gamma = c.gamma * sc**2
-                    status = "optimal" if c.solved else "inaccurate"
+                    status = "optimal" if c.outcome == "solved" else "inaccurate"
                     slack = self._slack(c, sc)
                     break
+                status = c.outcome if c.outcome in ("infeasible", "stall") else "uncertified"
         self.counts[status] += 1
-        u = np.clip(self.F @ x, -self.umax, self.umax)
+        if path:
+            self.paths[path] += 1
+        raw = self.F @ x
+        u = np.clip(raw, -self.umax, self.umax)
+        clipped = bool(np.any(u != raw))
+        self.clipped += clipped
         return MPCSolution(u=u, F=self.F.copy(), gamma=self.gamma, status=status,
                            solve_time=time.perf_counter() - t0, solver_time=solver_time,
-                           iterations=iters, certified=certified, slack=slack)
+                           iterations=iters, certified=certified, slack=slack, path=path,
+                           clipped=clipped)

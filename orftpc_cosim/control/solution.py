@@ -9,8 +9,13 @@ from dataclasses import dataclass
 import numpy as np
 
 #: Status codes recorded in traces.
-STATUS_CODES = {"optimal": 0, "skipped": 1, "inaccurate": 2, "failed": 3, "outside": 4}
+STATUS_CODES = {"optimal": 0, "skipped": 1, "inaccurate": 2, "infeasible": 3, "outside": 4,
+                "stall": 5, "uncertified": 6}
 LYAPUNOV = ("parameter-dependent", "common")
+#: The online solvers of :class:`~orftpc_cosim.control.online.RobustMPC`.
+SOLVERS = ("clarabel", "ipm")
+#: The solves that can give a sample's gain (``RobustMPC.paths``), with their trace codes.
+SOLVE_PATHS = {"ipm": 1, "ipm-cold": 2, "clarabel": 3}
 
 
 @dataclass
@@ -27,20 +32,28 @@ class MPCSolution:
         Cost bound of the gain used (``nan`` before any certified solve).
     status : str
         ``"optimal"``; ``"inaccurate"`` (Clarabel's "almost solved", whose certificate
-        passed: the new gain is used); ``"skipped"`` (state too small) or ``"failed"`` (no
-        certified solution): the last certified gain is kept.
+        passed: the new gain is used); ``"outside"`` (offline: the state is outside the
+        outermost level). Without a new gain, the last certified one is kept:
+        ``"skipped"`` (state too small), ``"infeasible"`` (the LMIs have no solution),
+        ``"stall"`` (the solvers gave up: iteration limit, numerical trouble) or
+        ``"uncertified"`` (a solution that fails the certificate check).
     solve_time : float
         Wall time of the whole call [s].
     solver_time : float
-        Clarabel's own share of it [s].
+        The solvers' own share of it [s].
     iterations : int
-        Clarabel's iterations.
+        The solvers' iterations.
     certified : bool
         Whether this sample's solution passed the numerical certificate check.
     slack : float
         With soft output constraints: how far the certified output bound of this sample's
         gain lies beyond the limit (largest over the outputs, in the outputs' units); 0 when
         the limit holds.
+    path : str
+        The solve that gave the new gain (``"ipm"``, ``"ipm-cold"``, ``"clarabel"``; empty
+        without one).
+    clipped : bool
+        Whether the final clipping to ``umax`` changed ``u``.
     """
 
     u: np.ndarray
@@ -52,6 +65,8 @@ class MPCSolution:
     iterations: int = 0
     certified: bool = False
     slack: float = 0.0
+    path: str = ""
+    clipped: bool = False
 
 
 @dataclass

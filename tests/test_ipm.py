@@ -1,0 +1,213 @@
+"""The interior-point method of orftpc_cosim.control.ipm: against Clarabel on random SDPs,
+against itself run to a 1e-11 gap on the MPC, closed-form cases, and its statuses."""
+
+import clarabel
+import numpy as np
+import pytest
+from scipy import sparse
+
+from orftpc_cosim.control.ipm import InteriorPoint
+from orftpc_cosim.control.online import RobustMPC
+from orftpc_cosim.errors import SettingError
+from orftpc_cosim.model.lpv import QUARTER_CAR_SX, quarter_car_lpv
+from orftpc_cosim.model.quarter_car import QuarterCarParameters
+
+
+def svec(M: np.ndarray) -> np.ndarray:
+    """Clarabel's scaled upper triangle, column by column."""
+    n = M.shape[0]
+    return np.array([M[i, j] * (1.0 if i == j else np.sqrt(2.0))
+                     for j in range(n) for i in range(j + 1)])
+
+
+def random_sdp(seed: int, nv: int = 6, sizes=(3, 4), nonneg: int = 2):
+    """``min c^T x`` s.t. ``C_k - sum_v x_v A_kv >= 0`` and ``l <= x``-type rows, strictly
+    feasible at ``x = 0`` and bounded (the objective is a positive combination of the rows)."""
+    rng = np.random.default_rng(seed)
+    rows, h = [], []
+    G_nonneg = rng.normal(size=(nonneg, nv))
+    rows.append(G_nonneg)
+    h.append(np.ones(nonneg))
+    z_parts = [rng.uniform(0.5, 1.5, nonneg)]
+    for n in sizes:
+        As = [rng.normal(size=(n, n)) for _ in range(nv)]
+        As = [0.5 * (a + a.T) for a in As]
+        rows.append(np.column_stack([svec(a) for a in As]))
+        h.append(svec(np.eye(n)))
+        B = rng.normal(size=(n, n))
+        z_parts.append(svec(B @ B.T + np.eye(n)))
+    G, hv = np.vstack(rows), np.concatenate(h)
+    # c = -G^T z with z in the cone's interior: the dual is strictly feasible, so the primal
+    # is bounded
+    c = -G.T @ np.concatenate(z_parts)
+    return c, G, hv, nonneg, list(sizes)
+
+
+def clarabel_solve(c, G, h, nonneg, sizes):
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
+    cones = [clarabel.NonnegativeConeT(nonneg)] + [clarabel.PSDTriangleConeT(n) for n in sizes]
+    sol = clarabel.DefaultSolver(sparse.csc_matrix((len(c), len(c))), c, sparse.csc_matrix(G),
+                                 h, cones, settings).solve()
+    assert str(sol.status) == "Solved"
+    return np.asarray(sol.x)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_random_sdps_match_clarabel(seed):
+    c, G, h, nl, sizes = random_sdp(seed)
+    ref = clarabel_solve(c, G, h, nl, sizes)
+    r = InteriorPoint(c, nl, sizes).solve(G, h, warm=False)
+    assert r.status == "solved"
+    assert c @ r.x == pytest.approx(c @ ref, rel=1e-6, abs=1e-8)
+    # primal feasibility of the solution itself: every block's smallest eigenvalue
+    s = h - G @ r.x
+    assert s[:nl].min() >= -1e-7
+    k = nl
+    for n in sizes:
+        m = n * (n + 1) // 2
+        S = np.zeros((n, n))
+        iu = [(i, j) for j in range(n) for i in range(j + 1)]
+        for v, (i, j) in zip(s[k:k + m], iu):
+            S[i, j] = S[j, i] = v if i == j else v / np.sqrt(2.0)
+        assert np.linalg.eigvalsh(S)[0] >= -1e-7
+        k += m
+
+
+def test_a_warm_start_from_a_nearby_problem_takes_fewer_iterations():
+    c, G, h, nl, sizes = random_sdp(7)
+    ipm = InteriorPoint(c, nl, sizes)
+    cold = ipm.solve(G, h, warm=False)
+    warm = ipm.solve(G, h * (1 + 1e-3), warm=True)
+    assert cold.status == warm.status == "solved"
+    assert warm.iterations < cold.iterations
+    again = InteriorPoint(c, nl, sizes).solve(G, h * (1 + 1e-3), warm=False)
+    assert c @ warm.x == pytest.approx(c @ again.x, rel=1e-6)
+
+
+def test_an_lp_has_its_closed_form_optimum():
+    """min x1 + 2 x2 s.t. x1 + x2 >= 1, x >= 0 (as G x + s = h): the optimum is x = (1, 0)."""
+    c = np.array([1.0, 2.0])
+    G = np.array([[-1.0, -1.0], [-1.0, 0.0], [0.0, -1.0]])
+    h = np.array([-1.0, 0.0, 0.0])
+    r = InteriorPoint(c, 3, []).solve(G, h)
+    assert r.status == "solved"
+    np.testing.assert_allclose(r.x, [1.0, 0.0], atol=1e-6)
+
+
+def test_an_infeasible_problem_is_infeasible():
+    """x >= 1 and x <= 0."""
+    r = InteriorPoint(np.array([1.0]), 2, []).solve(np.array([[-1.0], [1.0]]),
+                                                     np.array([-1.0, 0.0]))
+    assert r.status == "infeasible"
+
+
+def test_an_iteration_limit_is_a_stall():
+    c, G, h, nl, sizes = random_sdp(3)
+    r = InteriorPoint(c, nl, sizes, max_iter=2).solve(G, h)
+    assert r.status == "stall" and r.iterations == 2
+
+
+# ----- the MPC ------------------------------------------------------------------------------
+def quarter_car_vertices():
+    m = quarter_car_lpv(QuarterCarParameters(), 0.01).normalized(QUARTER_CAR_SX, [1500.0],
+                                                                  [1.0], [1.0, 1.0])
+    return list(zip(m.A, m.B))
+
+
+def trajectory(verts, n: int = 40) -> np.ndarray:
+    """States of the open-loop nonlinear-ish switch between the vertices (deterministic)."""
+    x = np.array([-2.0, 8.0, -4.0, 2.0])
+    out = []
+    for k in range(n):
+        A = verts[k % 2][0]
+        x = A @ x + np.array([0.0, 0.3 * np.sin(0.3 * k), 0.0, 0.1])
+        out.append(x.copy())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("lyapunov", ["parameter-dependent", "common"])
+def test_the_mpc_with_the_ipm_matches_it_run_to_a_tiny_gap(lyapunov):
+    """Every sample certified; gamma within 1e-6 of the same scaled problem solved cold to a
+    1e-10 relative gap (the issue's accurate reference: Clarabel at tight tolerances ends
+    "almost solved" on these LMIs, below the optimum); most gains from warm starts."""
+    verts = quarter_car_vertices()
+    Q, R = 115.0 * np.eye(4), np.array([[15.0]])
+    mpc = RobustMPC(verts, Q, R, 1.0, lyapunov=lyapunov, solver="ipm")
+    c = mpc._hard.compiled
+    tight = InteriorPoint(c.c, c.dims.nonneg, c.dims.psd, gap_rel=1e-10, dual_tol=1e-5,
+                          max_iter=150)
+    for x in trajectory(verts):
+        sol = mpc.solve(x)
+        s = np.linalg.norm(x)
+        A, b = c.data(np.r_[x / s, s, 1.0 / s])
+        ref = tight.solve(A.toarray(), b, warm=False)
+        assert sol.certified and sol.status == "optimal", sol
+        assert ref.status == "solved" and ref.gap <= 1e-10 * abs(c.c @ ref.x)
+        assert sol.gamma == pytest.approx(s**2 * float(c.c @ ref.x), rel=1e-6)
+    assert mpc.paths["ipm"] >= 35 and mpc.counts["optimal"] == 40
+
+
+@pytest.mark.parametrize("lyapunov, gamma", [("common", 9.7163e-3),
+                                             ("parameter-dependent", 9.6342e-3)])
+def test_kothare_1996_example_1_with_the_ipm(lyapunov, gamma):
+    verts = [(np.array([[1, 0.1], [0, 1 - 0.1 * a]]), np.array([[0.0], [0.0787]]))
+             for a in (0.1, 10.0)]
+    mpc = RobustMPC(verts, np.diag([1.0, 0.0]), np.array([[2e-5]]), 2.0, lyapunov=lyapunov,
+                    strict=1e-7, solver="ipm")
+    sol = mpc.solve(np.array([0.05, 0.0]))
+    assert sol.certified and sol.path in ("ipm", "ipm-cold")
+    assert sol.gamma == pytest.approx(gamma, rel=1e-5)
+
+
+def test_a_failing_ipm_falls_back_to_clarabel_and_says_so():
+    verts = quarter_car_vertices()
+    mpc = RobustMPC(verts, 115.0 * np.eye(4), np.array([[15.0]]), 1.0, solver="ipm",
+                    ipm_options=dict(max_iter=1))
+    sol = mpc.solve(trajectory(verts)[0])
+    assert sol.path == "clarabel" and mpc.paths == {"ipm": 0, "ipm-cold": 0, "clarabel": 1}
+
+
+def test_infeasible_stall_and_uncertified_are_distinct_statuses():
+    A, B = np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[0.005], [0.1]])
+    x = np.array([0.3, -0.2])
+    # the stroke-like output |x1| <= 1e-3 cannot hold from x1 = 0.3: infeasible
+    hard = RobustMPC([(A, B)], np.eye(2), [[0.1]], 1.0, solver="ipm",
+                     output_constraints=[([1.0, 0.0], 1e-3)], soft=False)
+    assert hard.solve(x).status == "infeasible"
+    # no iterations at all for either solver: a stall
+    stuck = RobustMPC([(A, B)], np.eye(2), [[0.1]], 1.0, solver="ipm",
+                      ipm_options=dict(max_iter=0), solver_options=dict(max_iter=1))
+    assert stuck.solve(x).status == "stall"
+    # no tightening: Clarabel's solution sits on the boundary, within its tolerance outside
+    loose = RobustMPC([(A, B)], np.eye(2), [[0.1]], umax=1e4, strict=1e-8, lyapunov="common")
+    first = loose.solve(x)
+    assert first.status == "uncertified" and not first.certified
+    assert loose.counts["uncertified"] == 1
+
+
+def test_clipping_is_counted_with_a_disturbance_row():
+    """With the disturbance row the certificate does not bound u: the clipping does, and
+    every sample it changes is counted (checked against the gain applied)."""
+    verts = [(a, b, np.array([[0.0], [0.05], [0.0], [0.01]]))
+             for a, b in quarter_car_vertices()]
+    mpc = RobustMPC(verts, 115.0 * np.eye(4), np.array([[15.0]]), 1.0, disturbance_weight=1.0,
+                    solver="ipm")
+    expected = 0
+    for x in 3.0 * trajectory([v[:2] for v in verts], 15):
+        sol = mpc.solve(x)
+        raw = sol.F @ x
+        expected += bool(np.any(np.abs(raw) > 1.0))
+        assert np.all(np.abs(sol.u) <= 1.0)
+    assert mpc.clipped == expected
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(solver="gurobi"), "solver 'gurobi' is unknown; expected one of"),
+    (dict(solver="ipm", fast=False), "needs fast=True"),
+])
+def test_bad_solver_settings_are_named(kwargs, match):
+    A, B = np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[0.005], [0.1]])
+    with pytest.raises(SettingError, match=match):
+        RobustMPC([(A, B)], np.eye(2), [[0.1]], 1.0, **kwargs)
