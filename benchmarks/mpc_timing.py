@@ -1,20 +1,23 @@
-"""Per-sample time of the ORFTPC controller's robust MPC over the paper's scenario, online
-(method.md 5.2) against offline (5.3, Wan & Kothare), and their closed-loop cost.
+"""Per-sample time and accuracy of the ORFTPC controller's robust MPC over the paper's
+scenario: the online MPC (method.md 5.2) solved by Clarabel (through cvxpy, and on the compiled
+data) and by the warm-started interior-point method (``solver="ipm"``), against the offline
+table (5.3, Wan & Kothare), and their closed-loop cost.
 
-1. Replays the true-state trajectory of the paper's scenario (one co-simulation) through
-   each MPC: online ``RobustMPC`` for each Lyapunov option and both build paths (``fast``:
-   compiled once, parameters applied to the cached conic data, Clarabel called directly;
-   ``naive``: ``Problem.solve`` with cvxpy Parameters), and ``OfflineRobustMPC`` with the
-   levels of ``examples/paper.toml``'s ``dynamic_fault_offline`` variant. Prints the median
-   and 95th percentile per sample, the share inside Clarabel, and the ratios. Solver
-   tolerances are Clarabel's defaults throughout.
-2. Runs the scenario closed loop with the dynamic-fault observer, online and offline, and
-   prints the body-acceleration RMS and the quadratic cost ``sum x_n' Q x_n + u_n' R u_n``.
+1. Replays the true-state trajectory of the paper's scenario (one co-simulation) through each
+   MPC, for each Lyapunov option. Prints the median and 95th percentile per sample, the
+   iterations, the statuses, and gamma's relative distance to an accurate reference: the same
+   scaled problem solved cold by the interior-point method to a 1e-10 relative gap (Clarabel
+   at tight tolerances ends "almost solved" on these LMIs and reports a gamma below the
+   optimum; its distance is printed too). Then the ratios, side by side.
+2. Runs the scenario closed loop with the dynamic-fault observer: online with each solver,
+   offline; prints the body-acceleration RMS, the quadratic cost and the controller's wall
+   time per sample.
 
 Run: ``python benchmarks/mpc_timing.py``.
 """
 
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +25,7 @@ import numpy as np
 from orftpc_cosim.app.metrics import compute_metrics
 from orftpc_cosim.app.runner import metric_columns, run_scenario
 from orftpc_cosim.app.scenario import load_scenario
+from orftpc_cosim.control.ipm import InteriorPoint
 from orftpc_cosim.control.offline import OfflineRobustMPC, geometric_states
 from orftpc_cosim.control.online import RobustMPC
 from orftpc_cosim.model.lpv import QUARTER_CAR_SX, quarter_car_lpv
@@ -30,6 +34,7 @@ warnings.filterwarnings("ignore", message="Solution may be inaccurate")
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "examples" / "paper.toml"
 STATES = [f"plant.x{i}" for i in range(1, 5)]
+MODES = ("clarabel cvxpy", "clarabel fast", "ipm", "offline")
 
 
 def scenario(*names):
@@ -38,13 +43,34 @@ def scenario(*names):
     return scn
 
 
-def per_sample(mpc, xs) -> dict:
+def reference_gammas(verts, Q, R, lyap, xs) -> np.ndarray:
+    """gamma of each sample by the interior-point method, cold, to a 1e-10 relative gap."""
+    mpc = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap)
+    c = mpc._hard.compiled
+    ipm = InteriorPoint(c.c, c.dims.nonneg, c.dims.psd, gap_rel=1e-10, dual_tol=1e-5,
+                        max_iter=150)
+    out = []
+    for x in xs:
+        s = float(np.linalg.norm(x))
+        if s < mpc.min_norm:
+            out.append(np.nan)
+            continue
+        A, b = c.data(np.r_[x / s, s, 1.0 / s])
+        r = ipm.solve(A.toarray(), b, warm=False)
+        out.append(s**2 * float(c.c @ r.x) if r.status == "solved" else np.nan)
+    return np.array(out)
+
+
+def per_sample(mpc, xs, ref) -> dict:
     sols = [mpc.solve(x) for x in xs]
-    solved = [s for s in sols if s.status != "skipped"]
-    t = np.array([s.solve_time for s in solved]) * 1e3
+    keep = [i for i, s in enumerate(sols) if s.status != "skipped"]
+    t = np.array([sols[i].solve_time for i in keep]) * 1e3
+    new = [i for i in keep if sols[i].certified and np.isfinite(ref[i])]
+    err = np.array([abs(sols[i].gamma - ref[i]) / ref[i] for i in new]) if new else np.nan
     return dict(median=np.median(t), p95=np.percentile(t, 95),
-                share=sum(s.solver_time for s in solved) / sum(s.solve_time for s in solved),
-                iters=np.median([s.iterations for s in solved]), counts=mpc.counts)
+                iters=np.median([sols[i].iterations for i in keep]), counts=mpc.counts,
+                paths=getattr(mpc, "paths", None), err_med=np.median(err),
+                err_max=np.max(err))
 
 
 def main() -> None:
@@ -56,47 +82,65 @@ def main() -> None:
                                                                   [1.0, 1.0])
     Q, R = 115.0 * np.eye(4), np.array([[15.0]])
     verts = list(zip(m.A, m.B))
-    runs = run_scenario(scn, None, SCENARIO.parent)
+    online = next(v for v in scn.variants if v.name == "dynamic_fault")
+    scn.variants.append(replace(online, name="dynamic_fault_ipm",
+                                settings=replace(online.settings, solver="ipm")))
+    runs = run_scenario(scn, None, SCENARIO.parent, progress=False)
     xs = runs.traces["true_state"][STATES].to_numpy() / Sx
 
-    print(f"{len(xs)} samples of the paper's scenario, Ts = {scn.Ts * 1e3:.0f} ms")
-    print(f"{'lyapunov':<22}{'mode':<15}{'median ms':>10}{'p95 ms':>9}{'solver %':>10}"
-          f"{'iters':>7}")
-    med = {}
+    print(f"{len(xs)} samples of the paper's scenario, Ts = {scn.Ts * 1e3:.0f} ms; gamma "
+          "against the interior-point method run cold to a 1e-10 gap")
+    print(f"{'lyapunov':<21}{'mode':<16}{'median ms':>10}{'p95 ms':>9}{'iters':>6}"
+          f"{'gamma err med':>15}{'max':>10}")
+    med, p95 = {}, {}
     for lyap in ("parameter-dependent", "common"):
-        for mode in ("online naive", "online fast", "offline"):
+        ref = reference_gammas(verts, Q, R, lyap, xs)
+        for mode in MODES:
             if mode == "offline":
                 states = geometric_states(np.asarray(off_settings.offline_state) / Sx,
                                           off_settings.offline_levels, off_settings.offline_ratio)
                 mpc = OfflineRobustMPC(verts, Q, R, 1.0, states, lyapunov=lyap)
+                r = per_sample(mpc, xs, np.full(len(xs), np.nan))
             else:
-                mpc = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap, fast=mode == "online fast")
-            r = per_sample(mpc, xs)
-            med[(lyap, mode)] = r["median"]
-            print(f"{lyap:<22}{mode:<15}{r['median']:10.4f}{r['p95']:9.4f}"
-                  f"{100 * r['share']:9.0f}%{r['iters']:7.0f}   {r['counts']}")
-            if mode == "offline":
-                print(f"{'':<22}{'':<15}offline design: {mpc.design_time:.2f} s for "
-                      f"{len(mpc.levels)} levels")
+                mpc = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap, fast=mode != "clarabel cvxpy",
+                                solver="ipm" if mode == "ipm" else "clarabel")
+                r = per_sample(mpc, xs, ref)
+            med[(lyap, mode)], p95[(lyap, mode)] = r["median"], r["p95"]
+            err = ("" if mode == "offline"
+                   else f"{r['err_med']:15.1e}{r['err_max']:10.1e}")
+            print(f"{lyap:<21}{mode:<16}{r['median']:10.4f}{r['p95']:9.3f}{r['iters']:6.0f}"
+                  f"{err}")
+            counts = {k: v for k, v in r["counts"].items() if v}
+            print(f"{'':<37}statuses {counts}" + (f", gains from {r['paths']}"
+                                                 if mode == "ipm" else ""))
     for lyap in ("parameter-dependent", "common"):
-        print(f"{lyap}: online naive / online fast = "
-              f"{med[(lyap, 'online naive')] / med[(lyap, 'online fast')]:.2f}, "
-              f"online fast / offline = {med[(lyap, 'online fast')] / med[(lyap, 'offline')]:.0f}")
-    print(f"online fast: parameter-dependent / common = "
-          f"{med[('parameter-dependent', 'online fast')] / med[('common', 'online fast')]:.2f}")
+        print(f"{lyap}: median clarabel fast / ipm = "
+              f"{med[(lyap, 'clarabel fast')] / med[(lyap, 'ipm')]:.2f} (p95 "
+              f"{p95[(lyap, 'clarabel fast')] / p95[(lyap, 'ipm')]:.2f}), clarabel cvxpy / "
+              f"clarabel fast = {med[(lyap, 'clarabel cvxpy')] / med[(lyap, 'clarabel fast')]:.2f}"
+              f", ipm / offline = {med[(lyap, 'ipm')] / med[(lyap, 'offline')]:.0f}")
+    print("targets (issue #11): parameter-dependent ipm median <= 3 ms, p95 < 10 ms; common "
+          "median <= 1 ms")
 
     print("\nclosed loop, dynamic-fault observer, road unknown (examples/paper.toml)")
     Qn, Rn = 115.0, 15.0
-    for name in ("dynamic_fault", "dynamic_fault_offline"):
+    wall = {}
+    for name in ("dynamic_fault", "dynamic_fault_ipm", "dynamic_fault_offline"):
         tr = runs.traces[name]
         met = compute_metrics(tr, metric_columns(scn), scn.model_parameters.static_tire_load,
                               scn.zmax)
         xn = tr[STATES].to_numpy() / Sx
         un = tr["controller.u"].to_numpy() / 1500.0
         J = float(np.sum(Qn * np.sum(xn ** 2, axis=1) + Rn * un ** 2))
-        st = runs.metrics[name]["solve_time_median_ms"]
+        mt = runs.metrics[name]
+        wall[name] = mt["wall_time_s"]["controller"]
         print(f"{name:<24} body acc RMS {met['body_acc_rms']:.3f} m/s^2, u max "
-              f"{met['u_max']:.0f} N, cost J = {J:.4g}, controller median {st:.4f} ms")
+              f"{met['u_max']:.0f} N, cost J = {J:.4g}, controller median "
+              f"{mt['solve_time_median_ms']:.4f} ms, wall {wall[name]:.2f} s")
+    print(f"controller wall time: online ipm / offline = "
+          f"{wall['dynamic_fault_ipm'] / wall['dynamic_fault_offline']:.0f} (target <= 5), "
+          f"online clarabel / online ipm = "
+          f"{wall['dynamic_fault'] / wall['dynamic_fault_ipm']:.2f}")
 
 
 if __name__ == "__main__":

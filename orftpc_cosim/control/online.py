@@ -310,10 +310,9 @@ class RobustMPC:
     ipm_options : dict, optional
         Keyword arguments of :class:`~orftpc_cosim.control.ipm.InteriorPoint`.
     strict : float
-        Every LMI of the scaled problem is posed as ``>= strict I`` and the input bound as
-        ``Z_ii <= (1 - strict) / s^2``: a slightly tighter problem whose solution passes the
-        eigenvalue certificate check at Clarabel's default tolerances (the README gives the
-        measured effect).
+        Every LMI of the scaled problem is posed as ``>= strict I`` and the input and output
+        bounds as ``(1 - strict)`` of theirs: a slightly tighter problem whose solution
+        passes the (absolute) certificate check at the solvers' tolerances.
     solver_options : dict, optional
         Clarabel settings (attribute name -> value).
     output_constraints : sequence of (row, limit), optional
