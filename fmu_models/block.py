@@ -5,15 +5,10 @@ The package sources that the slave needs are bundled next to this file in ``reso
 host Python that already imports them (the same version) uses its own.
 """
 
-from functools import partial
-
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
 
 from fmu_models.forwarding import Forwarding
-
-CAUSALITY = {"input": Fmi2Causality.input, "output": Fmi2Causality.output,
-             "parameter": Fmi2Causality.parameter}
 
 
 class Block(Fmi2Slave, Forwarding):
@@ -25,25 +20,11 @@ class Block(Fmi2Slave, Forwarding):
         self.modelName = spec["model_name"]
         self.description = spec["description"]
         self.author = "orftpc-cosim " + spec["version"]
-        for v in spec["variables"]:
-            self._register(v)
-
-    def _register(self, v: dict) -> None:
-        name, causality = v["name"], v["causality"]
-        kind = Boolean if v.get("type") == "boolean" else Real
-        if causality == "input":
-            getter, setter = partial(self.inputs.get, name), partial(self.set_input, name)
-            variability = Fmi2Variability.continuous
-        elif causality == "output":
-            getter, setter = partial(self.output, name), None
-            variability = Fmi2Variability.discrete if self.sample else Fmi2Variability.continuous
-        else:
-            getter = partial(getattr, self.slave, v["attribute"])
-            setter = partial(setattr, self.slave, v["attribute"])
-            variability = Fmi2Variability.tunable
-        self.register_variable(kind(name, causality=CAUSALITY[causality],
-                                    description=v.get("description"), getter=getter,
-                                    setter=setter, variability=variability))
+        for name, boolean, causality, variability, get, put, doc in self.variables(spec):
+            kind = Boolean if boolean else Real
+            self.register_variable(kind(name, causality=getattr(Fmi2Causality, causality),
+                                        variability=getattr(Fmi2Variability, variability),
+                                        description=doc, getter=get, setter=put))
 
     def setup_experiment(self, start_time: float, stop_time=None, tolerance=None):
         self.time_start = start_time

@@ -5,8 +5,6 @@ The package sources that the slave needs are bundled next to this file in ``reso
 host Python that already imports them (the same version) uses its own.
 """
 
-from functools import partial
-
 from pythonfmu3 import (
     Boolean,
     Float64,
@@ -18,9 +16,6 @@ from pythonfmu3 import (
 )
 
 from fmu_models.forwarding import Forwarding
-
-CAUSALITY = {"input": Fmi3Causality.input, "output": Fmi3Causality.output,
-             "parameter": Fmi3Causality.parameter}
 
 
 class Block(Fmi3Slave, Forwarding):
@@ -35,27 +30,11 @@ class Block(Fmi3Slave, Forwarding):
         self.time = 0.0
         self.register_variable(Float64("time", causality=Fmi3Causality.independent,
                                        variability=Fmi3Variability.continuous))
-        for v in spec["variables"]:
-            self._register(v)
-
-    def _register(self, v: dict) -> None:
-        name, causality = v["name"], v["causality"]
-        kind = Boolean if v.get("type") == "boolean" else Float64
-        if causality == "input":
-            getter, setter = partial(self.inputs.get, name), partial(self.set_input, name)
-            variability = Fmi3Variability.continuous
-        elif causality == "output":
-            getter, setter = partial(self.output, name), None
-            variability = Fmi3Variability.discrete if self.sample else Fmi3Variability.continuous
-        else:
-            getter = partial(getattr, self.slave, v["attribute"])
-            setter = partial(setattr, self.slave, v["attribute"])
-            variability = Fmi3Variability.tunable
-        if kind is Boolean and variability is Fmi3Variability.continuous:
-            variability = Fmi3Variability.discrete
-        self.register_variable(kind(name, causality=CAUSALITY[causality],
-                                    description=v.get("description"), getter=getter,
-                                    setter=setter, variability=variability))
+        for name, boolean, causality, variability, get, put, doc in self.variables(spec):
+            kind = Boolean if boolean else Float64
+            self.register_variable(kind(name, causality=getattr(Fmi3Causality, causality),
+                                        variability=getattr(Fmi3Variability, variability),
+                                        description=doc, getter=get, setter=put))
 
     def setup_experiment(self, start_time: float):
         self.time_start = self.time = start_time

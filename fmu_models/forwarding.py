@@ -13,6 +13,7 @@ for FMI 3): a designed :class:`master.component.PythonSlave`, loaded from the FM
 import math
 import os
 import pickle
+from functools import partial
 
 
 class Forwarding:
@@ -30,6 +31,28 @@ class Forwarding:
         self.outputs = None
         self.time_start = 0.0
         return spec
+
+    def variables(self, spec: dict):
+        """Each variable of the spec as ``(name, boolean, causality, variability, getter,
+        setter, description)``, causality and variability by their FMI names (the same in FMI
+        2 and 3): inputs are stored, outputs read from the slave (sampled ones discrete),
+        parameters are the slave's attributes (tunable)."""
+        for v in spec["variables"]:
+            name, causality = v["name"], v["causality"]
+            if causality == "input":
+                getter, setter = partial(self.inputs.get, name), partial(self.set_input, name)
+                variability = "continuous"
+            elif causality == "output":
+                getter, setter = partial(self.output, name), None
+                variability = "discrete" if self.sample else "continuous"
+            else:
+                getter = partial(getattr, self.slave, v["attribute"])
+                setter = partial(setattr, self.slave, v["attribute"])
+                variability = "tunable"
+            boolean = v.get("type") == "boolean"
+            if boolean and variability == "continuous":  # only reals are continuous
+                variability = "discrete"
+            yield name, boolean, causality, variability, getter, setter, v.get("description")
 
     def set_input(self, name: str, value) -> None:
         self.inputs[name] = float(value)

@@ -408,11 +408,13 @@ class RobustMPC:
     def __getstate__(self) -> dict:
         """Pickled as its arguments and its state between samples (the last certified gain,
         its bound and the counts): the cvxpy problem is rebuilt on loading, the same."""
-        return dict(arguments=self._arguments, F=self.F, gamma=self.gamma, counts=self.counts)
+        return dict(arguments=self._arguments, F=self.F, gamma=self.gamma, counts=self.counts,
+                    paths=self.paths, clipped=self.clipped)
 
     def __setstate__(self, state: dict) -> None:
         self.__init__(**state["arguments"])
         self.F, self.gamma, self.counts = state["F"], state["gamma"], state["counts"]
+        self.paths, self.clipped = state["paths"], state["clipped"]
 
     @property
     def normalized_vertices(self) -> list[tuple[np.ndarray, np.ndarray]]:
