@@ -239,6 +239,8 @@ def scenario_cases():
         (variant('observer = "kalman"'), "observer"),
         (variant('lyapunov = "quadratic"'), "lyapunov"),
         (variant('mpc = "fast"'), "mpc"),
+        (variant('solver = "gurobi"'), "solver 'gurobi' is unknown"),
+        (variant('solver = 3'), "solver"),
         (variant("disturbance_weight = -1.0"), "disturbance_weight"),
         (variant("state_scale = [0.0, 0.0, 0.0, 0.0]"), "state_scale"),
         (variant("state_scale = [1.0]"), "state_scale"),
