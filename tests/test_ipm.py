@@ -211,3 +211,21 @@ def test_bad_solver_settings_are_named(kwargs, match):
     A, B = np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[0.005], [0.1]])
     with pytest.raises(SettingError, match=match):
         RobustMPC([(A, B)], np.eye(2), [[0.1]], 1.0, **kwargs)
+
+
+@pytest.mark.parametrize("args, error, match", [
+    ((np.zeros((2, 2)), 1, []), "DimensionError", "c must be a nonempty vector"),
+    ((np.ones(2), -1, []), "SettingError", "nonneg must be an integer >= 0; got -1"),
+    ((np.ones(2), 1, [0]), "SettingError", r"psd block sizes must be integers >= 1; got \[0\]"),
+])
+def test_bad_problem_shapes_are_named(args, error, match):
+    import orftpc_cosim.errors as errors
+    with pytest.raises(getattr(errors, error), match=match):
+        InteriorPoint(*args)
+
+
+def test_data_of_the_wrong_shape_is_named():
+    from orftpc_cosim.errors import DimensionError
+    ipm = InteriorPoint(np.ones(2), 1, [2])
+    with pytest.raises(DimensionError, match=r"G must have shape \(4, 2\) and h \(4,\)"):
+        ipm.solve(np.zeros((3, 2)), np.zeros(3))

@@ -58,6 +58,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg.lapack import dtrtri
 
+from orftpc_cosim.errors import DimensionError, SettingError
+
 #: Statuses of :meth:`InteriorPoint.solve`.
 IPM_STATUSES = ("solved", "infeasible", "stall")
 
@@ -182,12 +184,27 @@ class InteriorPoint:
         Interior shift of a warm start.
     min_step : float
         A shorter step ends the solve as ``"stall"``.
+
+    Raises
+    ------
+    DimensionError
+        For an empty or non-vector ``c``.
+    SettingError
+        For a negative ``nonneg`` or a PSD size below 1.
     """
 
     def __init__(self, c: np.ndarray, nonneg: int, psd, feas_tol: float = 1e-8,
                  dual_tol: float = 1e-6, gap_rel: float = 1e-7, gap_abs: float = 1e-12,
                  max_iter: int = 80, shift: float = 1e-2, min_step: float = 1e-8):
         self.c = np.asarray(c, float)
+        if self.c.ndim != 1 or not self.c.size:
+            raise DimensionError(f"c must be a nonempty vector; got shape {self.c.shape}")
+        if isinstance(nonneg, bool) or not isinstance(nonneg, int | np.integer) or nonneg < 0:
+            raise SettingError(f"nonneg must be an integer >= 0; got {nonneg!r}")
+        bad = [n for n in psd if isinstance(n, bool) or not isinstance(n, int | np.integer)
+               or n < 1]
+        if bad:
+            raise SettingError(f"psd block sizes must be integers >= 1; got {bad}")
         self.nl = int(nonneg)
         offset, by_size = self.nl, {}
         for n in psd:
@@ -275,6 +292,9 @@ class InteriorPoint:
             Start from the previous solution.
         """
         G, h = np.asarray(G, float), np.asarray(h, float)
+        if G.shape != (self.m, self.c.size) or h.shape != (self.m,):
+            raise DimensionError(f"G must have shape {(self.m, self.c.size)} and h "
+                                 f"{(self.m,)} for this cone; got {G.shape} and {h.shape}")
         self.Gl, self.hl = G[:self.nl], h[:self.nl]
         self.Gs = [g.matrices(G) for g in self.groups]
         # the same as (nv, nb * n * n) matrices: G x and G^T z are one product each
