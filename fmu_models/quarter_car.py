@@ -18,9 +18,14 @@ This file is copied alone into the FMU: it depends on nothing but pythonfmu and 
 library.
 """
 
+import json
 import math
+import os
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
+
+#: Optional file in the FMU's resources: parameter name -> start value.
+START_VALUES = "start_values.json"
 
 #: (name, default, unit, description) of every parameter; the linear plant drops ``Ns``.
 PARAMETERS = (
@@ -59,8 +64,15 @@ class QuarterCar(Fmi2Slave):
         self.description = "Nonlinear quarter-car suspension (ORFTPC paper, eq. 37)"
         self.author = "orftpc-cosim"
         self.Ns = 0.0
+        # a scenario's parameters, written by orftpc-cosim export as the start values of
+        # the model description and here, so that the FMU starts from what it declares
+        starts = {}
+        path = os.path.join(self.resources or "", START_VALUES)
+        if self.resources and os.path.exists(path):
+            with open(path) as f:
+                starts = json.load(f)
         for name, default, _unit, desc in self.parameters:
-            setattr(self, name, default)
+            setattr(self, name, float(starts.get(name, default)))
             self.register_variable(
                 Real(name, causality=Fmi2Causality.parameter,
                      variability=Fmi2Variability.fixed, description=desc)

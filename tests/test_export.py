@@ -246,3 +246,34 @@ def test_the_readme_example_steps_the_fmus_by_hand(exports, tmp_path, monkeypatc
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == printed
+
+
+def test_another_plant_keeps_its_own_name_and_parameters(tmp_path):
+    """examples/linear_plant.toml (the shipped linear plant, a parameter set in the scenario):
+    the plant FMU keeps its name, its start values carry the scenario's parameters, and the
+    exported loop reproduces the in-process run."""
+    text = (ROOT / "examples" / "linear_plant.toml").read_text()
+    assert "[plant]" in text
+    text = text.replace("[plant]", "[plant]\nparameters = { ms = 1100.0 }", 1)
+    src = tmp_path / "linear.toml"
+    src.write_text(text)
+    scn = replace(load_scenario(src), stop_time=1.0)
+    folder = export_variant(scn, ROOT / "examples", "dynamic_fault_offline", tmp_path / "out")
+    assert sorted(f.name for f in folder.glob("*.fmu")) == [
+        "LinearQuarterCar.fmu", "ORFTPCController.fmu", "Road.fmu", "SensorFaults.fmu"]
+    fmu = str(folder / "LinearQuarterCar.fmu")
+    md = read_model_description(fmu)
+    assert {v.name: v.start for v in md.modelVariables}["ms"] == "1100.0"
+    # the FMU starts from what it declares (fmpy sets no start value here)
+    from fmpy import extract, instantiate_fmu
+    plant = instantiate_fmu(extract(fmu), md)
+    plant.setupExperiment(startTime=0.0)
+    plant.enterInitializationMode()
+    plant.exitInitializationMode()
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    assert plant.getReal([vr["ms"], vr["mus"]]) == [1100.0, 114.0]
+    plant.terminate()
+    plant.freeInstance()
+    ref = run_scenario(scn, None, ROOT / "examples", progress=False,
+                       variants=["dynamic_fault_offline"]).traces["dynamic_fault_offline"]
+    assert worst(ref, cosim_run(folder / "system.ssp", tmp_path / "run")) <= 1e-9

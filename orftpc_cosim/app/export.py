@@ -17,6 +17,7 @@ direct feedthrough) so that a master that honours them, ``cosim run``, reproduce
 
 from __future__ import annotations
 
+import json
 import pickle
 import shutil
 import tempfile
@@ -27,6 +28,7 @@ from importlib import metadata
 from pathlib import Path
 
 from fmu_models import cached_fmu
+from fmu_models.quarter_car import START_VALUES
 from master.outdir import claimed
 from master.ssp import export_ssp
 from orftpc_cosim.app.runner import build_systems
@@ -36,9 +38,8 @@ from orftpc_cosim.errors import ScenarioError
 from orftpc_cosim.model.quarter_car import STATE_NAMES
 
 ROOT = Path(__file__).resolve().parents[2]
-#: Component -> FMU file stem.
-FMU_NAMES = {"road": "Road", "plant": "QuarterCar", "fault": "SensorFaults",
-             "controller": "ORFTPCController"}
+#: Component -> FMU file stem (the plant keeps its own: QuarterCar for the shipped one).
+FMU_NAMES = {"road": "Road", "fault": "SensorFaults", "controller": "ORFTPCController"}
 #: What an export writes (the patterns ``--overwrite`` may replace).
 OUTPUTS = ["*.fmu", "system.toml", "system.ssp"]
 #: Package sources bundled into each block FMU.
@@ -154,14 +155,17 @@ def _patch(xml_text: bytes, variables: list[dict], feedthrough: bool, descriptio
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
 
-def _rewrite(fmu: Path, target: Path, patch) -> None:
-    """Copy ``fmu`` to ``target`` with its ``modelDescription.xml`` passed through ``patch``."""
+def _rewrite(fmu: Path, target: Path, patch, extra: dict[str, str] | None = None) -> None:
+    """Copy ``fmu`` to ``target`` with its ``modelDescription.xml`` passed through ``patch``
+    and the ``extra`` files (archive name -> text) added."""
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as dst:
         for item in src.infolist():
             data = src.read(item.filename)
             if item.filename == "modelDescription.xml":
                 data = patch(data)
             dst.writestr(item, data)
+        for name, text in (extra or {}).items():
+            dst.writestr(name, text)
 
 
 def _block_fmu(name: str, slave, sensors: list[str], sample: float | None, fmi: int,
@@ -200,31 +204,48 @@ def _block_fmu(name: str, slave, sensors: list[str], sample: float | None, fmi: 
 
 
 def _plant_fmu(scn: Scenario, base: Path, about: str, out: Path) -> Path:
-    """The scenario's plant FMU with its parameters as start values."""
+    """The scenario's plant FMU. The shipped plants get the scenario's parameters as their
+    start values: in the model description and in ``resources/start_values.json``, which
+    they read, so that they start from what they declare. Another plant is copied as it is
+    (its parameters go to ``system.toml`` and the SSP's bindings)."""
     ref = scn.plant_path(base)
-    fmu = cached_fmu(ref) if ref in BUILTIN_PLANTS else Path(ref)
-    starts = {k: repr(float(v)) for k, v in scn.parameters.items()}
+    target = out / f"{Path(ref).stem}.fmu"
+    if ref not in BUILTIN_PLANTS:
+        shutil.copy(ref, target)
+        return target
+    starts = {k: float(v) for k, v in scn.parameters.items()}
 
     def patch(xml_text: bytes) -> bytes:
         root = ET.fromstring(xml_text)
         root.set("description", f"{about}: plant ({root.get('description') or ''})")
         for sv in root.find("ModelVariables"):
             if sv.get("name") in starts:
-                typed = sv if len(sv) == 0 else next(iter(sv))
-                typed.set("start", starts[sv.get("name")])
+                sv.find("Real").set("start", repr(starts[sv.get("name")]))
         return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
-    target = out / f"{FMU_NAMES['plant']}.fmu"
-    _rewrite(fmu, target, patch)
+    _rewrite(cached_fmu(ref), target, patch,
+             {f"resources/{START_VALUES}": json.dumps(starts, indent=1)})
     return target
 
 
-def _system_file(scn: Scenario, system, out: Path) -> Path:
-    """``system.toml``: the four FMUs, their connections (scalar) and the experiment."""
+def _toml(value) -> str:
+    """A TOML literal of a start value (bool, int, float or str)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return json.dumps(value) if isinstance(value, str) else repr(value)
+
+
+def _system_file(scn: Scenario, system, files: dict[str, str], out: Path) -> Path:
+    """``system.toml``: the four FMUs (``files``: component -> file name), their connections
+    (scalar) and the experiment."""
     lines = ["[experiment]", "start_time = 0.0", f"stop_time = {scn.stop_time!r}",
              f"step = {scn.Ts!r}", f'algorithm = "{scn.algorithm}"', ""]
     for name in system.components:
-        lines += [f"[components.{name}]", f'fmu = "{FMU_NAMES[name]}.fmu"', ""]
+        lines += [f"[components.{name}]", f'fmu = "{files[name]}"']
+        if name == "plant" and scn.parameters:
+            values = ", ".join(f"{json.dumps(k)} = {_toml(v)}" for k, v in scn.parameters.items())
+            lines.append(f"parameters = {{ {values} }}")
+        lines.append("")
     for c in system.connections:
         lines += ["[[connections]]", f'from = "{c.source.component}.{c.source.variable}"',
                   f'to = "{c.target.component}.{c.target.variable}"', ""]
@@ -268,12 +289,13 @@ def export_variant(scn: Scenario, base: Path, variant: str, out: str | Path, fmi
     about = (f"orftpc-cosim {version()} export of scenario {Path(scn.source).name}, "
              f"variant {variant}")
     with claimed(out, OUTPUTS, overwrite=overwrite) as folder:
+        files = {}
         for name, comp in system.components.items():
             if name == "plant":
-                _plant_fmu(scn, base, about, folder)
+                files[name] = _plant_fmu(scn, base, about, folder).name
             else:
                 sample = scn.Ts if name == "controller" else None
-                _block_fmu(name, comp, v.sensors, sample, fmi, about, folder)
-        system_file = _system_file(scn, system, folder)
+                files[name] = _block_fmu(name, comp, v.sensors, sample, fmi, about, folder).name
+        system_file = _system_file(scn, system, files, folder)
         export_ssp(system_file, folder / "system.ssp")
     return folder
