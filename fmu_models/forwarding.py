@@ -10,10 +10,30 @@ for FMI 3): a designed :class:`master.component.PythonSlave`, loaded from the FM
   ``n - 1`` more times inside it, the inputs held.
 """
 
+import hashlib
+import importlib
 import math
 import os
 import pickle
 from functools import partial
+from pathlib import Path
+
+#: The packages whose sources an exported FMU bundles (the pickled slave's code).
+PACKAGES = ("orftpc_cosim", "master", "fmu_models")
+
+
+def sources_digest() -> str:
+    """SHA-256 of the ``.py`` files of :data:`PACKAGES` as they are imported here: the
+    export records it, and a loading FMU compares it, so that a pickled slave never meets
+    other code than the one it was designed with."""
+    digest = hashlib.sha256()
+    for pkg in PACKAGES:
+        root = Path(importlib.import_module(pkg).__file__).parent
+        for f in sorted(root.rglob("*.py")):
+            if "__pycache__" not in f.parts:
+                digest.update(f.relative_to(root.parent).as_posix().encode())
+                digest.update(f.read_bytes())
+    return digest.hexdigest()
 
 
 class Forwarding:
@@ -21,8 +41,16 @@ class Forwarding:
 
     def load(self, resources: str) -> dict:
         """Read the spec, keep the slave; returns the spec (model name, variables, ...)."""
+        here = sources_digest()
         with open(os.path.join(resources, "block.pkl"), "rb") as f:
             spec = pickle.load(f)
+        if spec["sources"] != here:
+            where = Path(importlib.import_module("orftpc_cosim").__file__).parent
+            raise RuntimeError(
+                f"this FMU was exported by orftpc-cosim {spec['version']} (sources "
+                f"{spec['sources'][:12]}), but this Python imports other sources of it "
+                f"({where}, {here[:12]}); export again with this installation, or load the "
+                "FMU in a Python without orftpc-cosim (it uses the sources it bundles)")
         self.slave = spec["slave"]
         self.sample = spec["sample"]
         self.inputs = {v["name"]: float(v.get("start", 0.0))

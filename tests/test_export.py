@@ -277,3 +277,25 @@ def test_another_plant_keeps_its_own_name_and_parameters(tmp_path):
     ref = run_scenario(scn, None, ROOT / "examples", progress=False,
                        variants=["dynamic_fault_offline"]).traces["dynamic_fault_offline"]
     assert worst(ref, cosim_run(folder / "system.ssp", tmp_path / "run")) <= 1e-9
+
+
+def test_an_fmu_exported_from_other_sources_says_so(exports, tmp_path, capsys):
+    """The pickled slave is tied to the code it was designed with: an FMU whose recorded
+    sources differ from the ones the host imports refuses to instantiate, naming both."""
+    folder = tmp_path / "stale"
+    folder.mkdir()
+    for f in exports["dynamic_fault_offline", 2].glob("*.fmu"):
+        target = folder / f.name
+        with zipfile.ZipFile(f) as src, zipfile.ZipFile(target, "w") as dst:
+            for item in src.infolist():
+                data = src.read(item.filename)
+                if item.filename == "resources/block.pkl":
+                    spec = pickle.loads(data)
+                    spec["sources"] = "0" * 64
+                    data = pickle.dumps(spec)
+                dst.writestr(item, data)
+    (folder / "system.toml").write_text(
+        (exports["dynamic_fault_offline", 2] / "system.toml").read_text())
+    rc = cosim(["run", str(folder / "system.toml"), "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err
+    assert rc == 1 and "export again" in err and "000000000000" in err

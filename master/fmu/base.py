@@ -154,6 +154,8 @@ class FMUComponent(Component):
 
     # ----- FMI calls ----------------------------------------------------------------------
     def _on_log(self, status: int, category: bytes | None, message: bytes | None) -> None:
+        if status == 0 and not self.fmu_log:
+            return  # an OK line (logging is on while instantiating): kept only with --fmu-log
         text = (message or b"").decode("utf-8", "replace")
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
         line = f"[{label}] {text}"
@@ -191,7 +193,12 @@ class FMUComponent(Component):
             shutil.rmtree(self._unzipdir, ignore_errors=True)
             self._unzipdir = None
             raise FMUError(f"FMU {self.label} cannot be extracted: {e}") from None
-        self._slave = self._call("instantiate", self._instantiate)
+        try:
+            self._slave = self._call("instantiate", self._instantiate)
+        except FMUError:
+            raise
+        except Exception as e:  # noqa: BLE001 - fmpy's plain Exception when it returns NULL
+            raise self.failure(str(e).rstrip(".")) from None
         self._readers = [(self._accessor(s, vrs, n, write=False), names, tuple_getter(slots))
                          for (s, vrs, n, slots), names in self._read_plan()]
         self._read_names = [n for _, names, _ in self._readers for n in names]

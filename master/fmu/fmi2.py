@@ -46,14 +46,15 @@ class FMI2Component(FMUComponent):
         slave = self._fmpy_class(guid=self.md.guid, unzipDirectory=self._unzipdir,
                                  modelIdentifier=self._model_identifier(),
                                  instanceName=self.name)
-        slave.instantiate(callbacks=callbacks, loggingOn=self.fmu_log)
-        # without --fmu-log, still ask for the status categories the FMU declares (the names
-        # FMI 3 standardizes, which FMI 2 exporters such as pythonfmu and Dymola use), so
-        # that a failure can quote the FMU's own error message
-        status = [c.name for c in self.md.logCategories if c.name in STATUS_CATEGORIES]
-        if status and not self.fmu_log:
+        # logging on while instantiating (a failure there can only be told by the log), then,
+        # without --fmu-log, only the status categories the FMU declares (the names FMI 3
+        # standardizes, which FMI 2 exporters such as pythonfmu and Dymola use), so that a
+        # failure can quote the FMU's own error message
+        slave.instantiate(callbacks=callbacks, loggingOn=True)
+        if not self.fmu_log:
+            status = [c.name for c in self.md.logCategories if c.name in STATUS_CATEGORIES]
             try:
-                slave.setDebugLogging(fmi2.fmi2True, status)
+                slave.setDebugLogging(fmi2.fmi2True if status else fmi2.fmi2False, status)
             except FMICallException:
                 pass  # logging is a courtesy: an FMU that refuses it still runs
         return slave

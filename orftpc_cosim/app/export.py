@@ -28,6 +28,7 @@ from importlib import metadata
 from pathlib import Path
 
 from fmu_models import cached_fmu
+from fmu_models.forwarding import PACKAGES, sources_digest
 from fmu_models.quarter_car import START_VALUES
 from master.outdir import claimed
 from master.ssp import export_ssp
@@ -42,8 +43,6 @@ ROOT = Path(__file__).resolve().parents[2]
 FMU_NAMES = {"road": "Road", "fault": "SensorFaults", "controller": "ORFTPCController"}
 #: What an export writes (the patterns ``--overwrite`` may replace).
 OUTPUTS = ["*.fmu", "system.toml", "system.ssp"]
-#: Package sources bundled into each block FMU.
-PACKAGES = ("orftpc_cosim", "master", "fmu_models")
 STATE_UNITS = {"x1": "m", "x2": "m/s", "x3": "m", "x4": "m/s"}
 
 
@@ -176,7 +175,7 @@ def _block_fmu(name: str, slave, sensors: list[str], sample: float | None, fmi: 
     online = getattr(getattr(slave, "s", None), "mpc", "") == "online"
     needs = "numpy, scipy, cvxpy and clarabel" if online else "numpy and scipy"
     spec = dict(model_name=model, description=f"{about}: {name}; runs in the host's Python, "
-                f"which needs {needs}", version=version(),
+                f"which needs {needs}", version=version(), sources=sources_digest(),
                 slave=slave, sample=sample, variables=variables)
     script = ROOT / "fmu_models" / ("block.py" if fmi == 2 else "block3.py")
     with tempfile.TemporaryDirectory(prefix="orftpc_export_") as tmp:
