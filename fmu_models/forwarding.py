@@ -28,7 +28,7 @@ def sources_digest() -> str:
     other code than the one it was designed with."""
     digest = hashlib.sha256()
     for pkg in PACKAGES:
-        root = Path(importlib.import_module(pkg).__file__).parent
+        root = Path(next(iter(importlib.import_module(pkg).__path__)))
         for f in sorted(root.rglob("*.py")):
             if "__pycache__" not in f.parts:
                 digest.update(f.relative_to(root.parent).as_posix().encode())
@@ -45,7 +45,7 @@ class Forwarding:
         with open(os.path.join(resources, "block.pkl"), "rb") as f:
             spec = pickle.load(f)
         if spec["sources"] != here:
-            where = Path(importlib.import_module("orftpc_cosim").__file__).parent
+            where = next(iter(importlib.import_module("orftpc_cosim").__path__))
             raise RuntimeError(
                 f"this FMU was exported by orftpc-cosim {spec['version']} (sources "
                 f"{spec['sources'][:12]}), but this Python imports other sources of it "
