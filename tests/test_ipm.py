@@ -187,20 +187,30 @@ def test_infeasible_stall_and_uncertified_are_distinct_statuses():
     assert loose.counts["uncertified"] == 1
 
 
-def test_clipping_is_counted_with_a_disturbance_row():
-    """With the disturbance row the certificate does not bound u: the clipping does, and
-    every sample it changes is counted (checked against the gain applied)."""
+def test_clipping_is_counted_whenever_it_changes_u():
+    """A new certified gain keeps |u| <= umax at its own state; a kept gain at another state
+    has no such guarantee (with a disturbance row the ellipsoid is not even invariant), and
+    there the final clipping acts: every sample it changes is counted, checked against the
+    gain applied. Offline, beyond the outermost level, it does."""
+    from orftpc_cosim.control.offline import OfflineRobustMPC, geometric_states
+
     verts = [(a, b, np.array([[0.0], [0.05], [0.0], [0.01]]))
              for a, b in quarter_car_vertices()]
-    mpc = RobustMPC(verts, 115.0 * np.eye(4), np.array([[15.0]]), 1.0, disturbance_weight=1.0,
-                    solver="ipm")
+    x1 = trajectory([v[:2] for v in verts])[0]
+    off = OfflineRobustMPC(verts, 115.0 * np.eye(4), np.array([[15.0]]), 1.0,
+                           geometric_states(x1, 3, 0.8), disturbance_weight=1.0)
     expected = 0
-    for x in 3.0 * trajectory([v[:2] for v in verts], 15):
-        sol = mpc.solve(x)
-        raw = sol.F @ x
-        expected += bool(np.any(np.abs(raw) > 1.0))
-        assert np.all(np.abs(sol.u) <= 1.0)
-    assert mpc.clipped == expected
+    for x in (0.5 * x1, x1, 5.0 * x1, 20.0 * x1, -30.0 * x1):
+        sol = off.solve(x)
+        expected += bool(np.any(np.abs(sol.F @ x) > 1.0))
+        assert np.all(np.abs(sol.u) <= 1.0) and sol.clipped == bool(np.any(sol.u != sol.F @ x))
+    assert expected >= 1 and off.clipped == expected
+    online = RobustMPC(verts, 115.0 * np.eye(4), np.array([[15.0]]), 1.0,
+                       disturbance_weight=1.0, solver="ipm")
+    for x in (x1, 0.5 * x1):
+        sol = online.solve(x)  # certified at its own state: never clipped
+        assert sol.certified and not sol.clipped
+    assert online.clipped == 0
 
 
 @pytest.mark.parametrize("kwargs, match", [

@@ -145,8 +145,8 @@ class OfflineRobustMPC:
         self.F = self.levels[0].F * 0.0
         self.gamma = float("nan")
         self.counts = dict.fromkeys(STATUS_CODES, 0)
-        #: Samples whose ``u`` the final clipping changed (only outside the levels, or with a
-        #: disturbance row, whose ellipsoids are not invariant).
+        #: Samples whose ``u`` the final clipping changed (outside the levels, or inside them
+        #: with a disturbance row, whose ellipsoids are not invariant).
         self.clipped = 0
 
     def _design(self, x: np.ndarray, inside, strict: float) -> LMISolution:

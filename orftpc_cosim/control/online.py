@@ -6,8 +6,10 @@ and an input bound ``Z`` subject to the LMIs of :mod:`orftpc_cosim.control.lmi` 
 ``Z_ii <= 1``. The feedback is ``F = Y X^-1``, ``u = F x``; ``V(x) = gamma x^T M(theta)^-1 x``
 decreases, ``J <= gamma`` and ``|u_i| <= umax_i``. With ``lyapunov="common"``,
 ``M_r = X = X^T`` (Kothare's ``Q``). With a disturbance weight the bound becomes
-``J <= gamma (1 + mu_d sum |w|^2)``; the ellipsoid is then no longer invariant, and
-``|u| <= umax`` holds by the final clipping, not by the certificate.
+``J <= gamma (1 + mu_d sum |w|^2)``; the ellipsoid is then no longer invariant: a new gain
+still keeps ``|u| <= umax`` at its own state, but a gain kept to later samples has no
+guarantee there, and the final clipping enforces the bound (the samples it changes are
+counted).
 
 Numerics: the input is normalized by ``umax`` (the LMIs' bound is ``Z_ii <= 1``), and every
 solve is rescaled to the unit state ``x / |x|`` (:meth:`RobustMPC.design`), each LMI tightened
@@ -578,10 +580,10 @@ class RobustMPC:
         ``strict`` means the same for every state. A solve without a certified solution
         (``"infeasible"``, ``"stall"`` or ``"uncertified"``) keeps the last certified gain; every
         sample's status is counted in :attr:`counts`, the solve that gave the gain in
-        :attr:`paths`; it never raises. ``u`` is clipped to ``umax``: without a disturbance
-        row the certificate already implies the bound; with one (``disturbance_weight``) the
-        ellipsoid is not invariant, the clipping is what enforces it, and the samples it
-        clips are counted in :attr:`clipped`.
+        :attr:`paths`; it never raises. ``u`` is clipped to ``umax``: a new gain's certificate
+        implies the bound at its state; a kept gain at a new state is bounded only by the
+        clipping (with a disturbance row the ellipsoid is not even invariant), and the
+        samples it changes are counted in :attr:`clipped`.
 
         Parameters
         ----------
