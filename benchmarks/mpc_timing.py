@@ -48,7 +48,7 @@ def reference_gammas(verts, Q, R, lyap, xs) -> np.ndarray:
     mpc = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap)
     c = mpc._hard.compiled
     ipm = InteriorPoint(c.c, c.dims.nonneg, c.dims.psd, gap_rel=1e-10, dual_tol=1e-5,
-                        max_iter=150)
+                        max_iter=150, max_cond=1e10)
     out = []
     for x in xs:
         s = float(np.linalg.norm(x))

@@ -103,6 +103,35 @@ def test_an_infeasible_problem_is_infeasible():
     assert r.status == "infeasible"
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_the_qr_factor_of_the_normal_equations_gives_the_same_optimum(seed):
+    """max_cond = 0 sends every Newton system through the QR factorization of the scaled
+    operator (the path taken where Cholesky's pivots report ill-conditioning)."""
+    c, G, h, nl, sizes = random_sdp(20 + seed, nv=7, sizes=(2, 5, 3))
+    chol = InteriorPoint(c, nl, sizes).solve(G, h, warm=False)
+    qr = InteriorPoint(c, nl, sizes, max_cond=0.0).solve(G, h, warm=False)
+    assert chol.status == qr.status == "solved"
+    assert c @ qr.x == pytest.approx(c @ clarabel_solve(c, G, h, nl, sizes), rel=1e-6,
+                                     abs=1e-8)
+    assert c @ qr.x == pytest.approx(c @ chol.x, rel=1e-6, abs=1e-8)
+
+
+def test_a_new_sparsity_pattern_is_noticed_between_solves():
+    """The solver keeps G's structure while its nonzero pattern stays; a problem with
+    another pattern (a variable dropped from a block, an entry that becomes zero) must be
+    solved as itself, and the first again after it."""
+    c, G, h, nl, sizes = random_sdp(30)
+    G2 = G.copy()
+    G2[nl:nl + 3, 1] = 0.0  # the first block loses variable 1
+    G2[nl + 6, 0] = 0.0
+    ipm = InteriorPoint(c, nl, sizes)
+    for A in (G, G2, G, 1.01 * G):
+        r = ipm.solve(A, h, warm=False)
+        assert r.status == "solved"
+        assert c @ r.x == pytest.approx(c @ clarabel_solve(c, A, h, nl, sizes), rel=1e-6,
+                                        abs=1e-8)
+
+
 def test_an_iteration_limit_is_a_stall():
     c, G, h, nl, sizes = random_sdp(3)
     r = InteriorPoint(c, nl, sizes, max_iter=2).solve(G, h)
@@ -131,13 +160,15 @@ def trajectory(verts, n: int = 40) -> np.ndarray:
 def test_the_mpc_with_the_ipm_matches_it_run_to_a_tiny_gap(lyapunov):
     """Every sample certified; gamma within 1e-6 of the same scaled problem solved cold to a
     1e-10 relative gap (the issue's accurate reference: Clarabel at tight tolerances ends
-    "almost solved" on these LMIs, below the optimum); most gains from warm starts."""
+    "almost solved" on these LMIs, below the optimum; the reference factors its normal
+    equations by QR where Cholesky's pivots report a condition number above 1e10, which that
+    gap needs); most gains from warm starts."""
     verts = quarter_car_vertices()
     Q, R = 115.0 * np.eye(4), np.array([[15.0]])
     mpc = RobustMPC(verts, Q, R, 1.0, lyapunov=lyapunov, solver="ipm")
     c = mpc._hard.compiled
     tight = InteriorPoint(c.c, c.dims.nonneg, c.dims.psd, gap_rel=1e-10, dual_tol=1e-5,
-                          max_iter=150)
+                          max_iter=150, max_cond=1e10)
     for x in trajectory(verts):
         sol = mpc.solve(x)
         s = np.linalg.norm(x)

@@ -172,8 +172,13 @@ def _block_fmu(name: str, slave, sensors: list[str], sample: float | None, fmi: 
     """Build the block FMU of slave ``name`` into ``out``."""
     model = FMU_NAMES[name]
     variables = _variables(name, slave, sensors)
-    online = getattr(getattr(slave, "s", None), "mpc", "") == "online"
-    needs = "numpy, scipy, cvxpy and clarabel" if online else "numpy and scipy"
+    settings = getattr(slave, "s", None)
+    online = getattr(settings, "mpc", "") == "online"
+    needs = "numpy and scipy"
+    if online:
+        ipm = getattr(settings, "solver", "") == "ipm"
+        needs = ("numpy, scipy, cvxpy, clarabel and numba" if ipm
+                 else "numpy, scipy, cvxpy and clarabel")
     spec = dict(model_name=model, description=f"{about}: {name}; runs in the host's Python, "
                 f"which needs {needs}", version=version(), sources=sources_digest(),
                 slave=slave, sample=sample, variables=variables)

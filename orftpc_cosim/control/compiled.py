@@ -99,6 +99,7 @@ class CompiledProblem:
         for k, v in (solver_options or {}).items():
             setattr(settings, k, v)
         self.c, self.A0 = q, sparse.csc_matrix(-A0)
+        self._dense = None
         #: cvxpy's cone dimensions (``zero``, ``nonneg``, ``psd``, ...).
         self.dims = data[ConicSolver.DIMS]
         self.cones = dims_to_solver_cones(self.dims)
@@ -115,6 +116,30 @@ class CompiledProblem:
         A = self.A0
         for k, dA in self.dA:
             A = A + values[k] * dA
+        return A, self.b0 + self.Bp @ values
+
+    def dense_data(self, values: np.ndarray) -> tuple:
+        """``A(p)`` as a dense C-ordered array and ``b(p)``: ``A_0`` copied and each
+        ``Delta A_k``'s few entries added (the dense solver's input, without a sparse sum
+        per sample).
+
+        Parameters
+        ----------
+        values : ndarray
+            The parameters' values, concatenated.
+        """
+        if self._dense is None:
+            ncols = self.A0.shape[1]
+            deltas = []
+            for k, dA in self.dA:
+                coo = dA.tocoo()
+                deltas.append((k, coo.row * ncols + coo.col, coo.data))
+            self._dense = (np.ascontiguousarray(self.A0.toarray()), deltas)
+        A0, deltas = self._dense
+        A = A0.copy()
+        flat = A.reshape(-1)
+        for k, idx, v in deltas:
+            flat[idx] += values[k] * v
         return A, self.b0 + self.Bp @ values
 
     def solve(self, values: np.ndarray) -> Solve:

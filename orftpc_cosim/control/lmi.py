@@ -100,7 +100,7 @@ def mpc_lmis(lib, d_col, g, X, XX, Y, M: Sequence, Z, A: Sequence, B: Sequence,
         ``kind`` is ``"state"``, ``"input"``, ``"cost"`` or ``"output"``; cost and output
         matrices are not yet symmetrized (the caller uses ``0.5 (M + M^T)``).
     """
-    block = cp.bmat if lib is cp else np.block
+    block = cp.bmat if lib is cp else _assemble
     nx, nr = A[0].shape[0], len(A)
     nq, nrr = Qh.shape[0], Rh.shape[0]
     zeros = np.zeros
@@ -140,6 +140,22 @@ def mpc_lmis(lib, d_col, g, X, XX, Y, M: Sequence, Z, A: Sequence, B: Sequence,
     return out
 
 
+def _assemble(rows: list) -> np.ndarray:
+    """``np.block`` for a list of rows of 2-D arrays, without its generic dispatch (the
+    certificate assembles a dozen small matrices per sample)."""
+    heights = [np.shape(r[0])[0] for r in rows]
+    widths = [np.shape(b)[1] for b in rows[0]]
+    out = np.empty((sum(heights), sum(widths)))
+    i = 0
+    for h, r in zip(heights, rows):
+        j = 0
+        for w, b in zip(widths, r):
+            out[i:i + h, j:j + w] = b
+            j += w
+        i += h
+    return out
+
+
 def certificate_margin(d, g, X, Y, M: Sequence, Z, A, B, D, Qh, Rh, mu_d, ubound: float,
                        dscale: float, common: bool, Cz: np.ndarray | None = None, Zo=None,
                        zbound=None, uscale: float = 1.0) -> float:
@@ -166,7 +182,10 @@ def certificate_margin(d, g, X, Y, M: Sequence, Z, A, B, D, Qh, Rh, mu_d, ubound
     worst = min(ubound - float(np.max(np.diag(Z))), g)
     if Cz is not None and len(Cz):
         worst = min(worst, float(np.min(np.asarray(zbound, float) - np.diag(Zo))))
+    by_size: dict[int, list] = {}
     for _, m in mpc_lmis(np, d[:, None], g, X, X + X.T, Y, M, Z, A, B, D, Qh, Rh, mu_d,
                          dscale, common, Cz, Zo, uscale):
-        worst = min(worst, float(np.linalg.eigvalsh(0.5 * (m + m.T))[0]))
+        by_size.setdefault(m.shape[0], []).append(0.5 * (m + m.T))
+    for ms in by_size.values():  # one batched eigenvalue call per size
+        worst = min(worst, float(np.min(np.linalg.eigvalsh(np.stack(ms))[:, 0])))
     return worst

@@ -31,7 +31,6 @@ import cvxpy as cp
 import numpy as np
 
 from orftpc_cosim.control.compiled import CompiledProblem
-from orftpc_cosim.control.ipm import InteriorPoint
 from orftpc_cosim.control.lmi import certificate_margin, mpc_lmis
 from orftpc_cosim.control.solution import (
     LYAPUNOV,
@@ -204,6 +203,9 @@ class _Program:
                                          mpc.solver_options) if mpc.fast else None)
         self.ipm = None
         if mpc.solver == "ipm":
+            # imported here: numba (and its compilation, cached) only where it is used
+            from orftpc_cosim.control.ipm import InteriorPoint
+
             c = self.compiled
             if c.dims.zero or c.dims.soc or c.dims.exp or c.dims.p3d:
                 raise SettingError("solver 'ipm' handles nonnegative and PSD cones only; "
@@ -227,8 +229,7 @@ class _Program:
         values = np.r_[d, uscale, dscale, zbound]
         if self.ipm is not None:
             t0, iterations = time.perf_counter(), 0
-            A, b = c.data(values)
-            A = A.toarray()
+            A, b = c.dense_data(values)
             for path, warm in (("ipm", True), ("ipm-cold", False)):
                 if warm and self.ipm.warm is None:
                     continue
