@@ -1,7 +1,8 @@
 """Per-call time of the interior-point method's compiled kernels
 (``orftpc_cosim.control.ipm_kernels``) against the alternatives, on the MPC's block sizes
-(5 and 13), side by side in one run: LAPACK called from compiled code (numba's
-``np.linalg``) and numpy called from Python (what the uncompiled method paid per block).
+(5 and 13), side by side in one run: LAPACK (or BLAS) called from compiled code (numba's
+``np.linalg``, ``@``) and numpy called from Python (what the uncompiled method paid per
+block).
 
 Prints microseconds per call (the best of three runs of many calls) and the ratios.
 
@@ -70,6 +71,22 @@ def _loop_lapack_chol(A, reps):
     return acc
 
 
+@numba.njit(cache=True)
+def _loop_mm(A, reps):
+    acc = 0.0
+    for _ in range(reps):
+        acc += k.mm_loops(A, A)[0, 0]
+    return acc
+
+
+@numba.njit(cache=True)
+def _loop_blas_mm(A, reps):
+    acc = 0.0
+    for _ in range(reps):
+        acc += (A @ A)[0, 0]
+    return acc
+
+
 def numpy_nt(S, Z):
     Ls, Lz = np.linalg.cholesky(S), np.linalg.cholesky(Z)
     return np.linalg.svd(Lz.T @ Ls)
@@ -101,7 +118,7 @@ def main() -> None:
         M = B + B.T
         low = float(np.linalg.eigvalsh(M)[0])
         for f in (_loop_min_eig, _loop_lapack_eig, _loop_nt, _loop_lapack_nt, _loop_chol,
-                  _loop_lapack_chol):  # compile (or load) outside the timing
+                  _loop_lapack_chol, _loop_mm, _loop_blas_mm):  # compile outside the timing
             f(*((M, low + 1.0) if f is _loop_min_eig else (S, Z) if "nt" in f.__name__
                 else (S,) if "chol" in f.__name__ else (M,)), 1)
         rows = [
@@ -111,12 +128,15 @@ def main() -> None:
              per_call(numpy_nt, S, Z)),
             ("Cholesky factor", per_call(_loop_chol, S), per_call(_loop_lapack_chol, S),
              per_call(np.linalg.cholesky, S)),
+            ("product A @ A (loops; BLAS)", per_call(_loop_mm, M), per_call(_loop_blas_mm, M),
+             per_call(np.dot, M, M)),
         ]
         for name, comp, lapack, npy in rows:
             print(f"{name:<34}{n:>3}{comp:10.2f}{lapack:9.2f}{npy:9.2f}{lapack / comp:17.2f}"
                   f"{npy / comp:16.2f}")
     print("microseconds per call; the uncompiled method called numpy once per block size per "
-          "step, batched over the blocks of that size")
+          "step, batched over the blocks of that size; products run in loops below "
+          f"{k.BLAS_FROM} rows, in BLAS from there")
 
 
 if __name__ == "__main__":
