@@ -127,6 +127,19 @@ def test_the_online_controller_says_it_needs_cvxpy(exports):
     assert "cvxpy and clarabel" in md.description
 
 
+def test_the_host_needs_numba_only_with_the_interior_point_solver():
+    from dataclasses import replace
+
+    from orftpc_cosim.app.export import host_needs
+    from orftpc_cosim.blocks.settings import ORFTPCSettings
+
+    online = ORFTPCSettings(mpc="online")
+    assert host_needs(online) == "numpy, scipy, cvxpy and clarabel"
+    assert host_needs(replace(online, solver="ipm")) == "numpy, scipy, cvxpy, clarabel and numba"
+    assert host_needs(replace(online, mpc="offline", solver="ipm")) == "numpy and scipy"
+    assert host_needs(None) == "numpy and scipy"
+
+
 def test_the_tunable_parameters_act(exports, tmp_path):
     """u_limit saturates u, enabled = false turns it off (start values through cosim)."""
     folder = exports["dynamic_fault_offline", 2]

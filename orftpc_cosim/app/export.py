@@ -167,18 +167,23 @@ def _rewrite(fmu: Path, target: Path, patch, extra: dict[str, str] | None = None
             dst.writestr(name, text)
 
 
+def host_needs(settings) -> str:
+    """What the Python that runs a block FMU must have: numpy and scipy; cvxpy and clarabel
+    for an online MPC (it rebuilds its problem when instantiated); numba for its
+    interior-point solver. ``settings``: an ``ORFTPCSettings``, or ``None`` for a block without."""
+    if getattr(settings, "mpc", "") != "online":
+        return "numpy and scipy"
+    if getattr(settings, "solver", "") == "ipm":
+        return "numpy, scipy, cvxpy, clarabel and numba"
+    return "numpy, scipy, cvxpy and clarabel"
+
+
 def _block_fmu(name: str, slave, sensors: list[str], sample: float | None, fmi: int,
                about: str, out: Path) -> Path:
     """Build the block FMU of slave ``name`` into ``out``."""
     model = FMU_NAMES[name]
     variables = _variables(name, slave, sensors)
-    settings = getattr(slave, "s", None)
-    online = getattr(settings, "mpc", "") == "online"
-    needs = "numpy and scipy"
-    if online:
-        ipm = getattr(settings, "solver", "") == "ipm"
-        needs = ("numpy, scipy, cvxpy, clarabel and numba" if ipm
-                 else "numpy, scipy, cvxpy and clarabel")
+    needs = host_needs(getattr(slave, "s", None))
     spec = dict(model_name=model, description=f"{about}: {name}; runs in the host's Python, "
                 f"which needs {needs}", version=version(), sources=sources_digest(),
                 slave=slave, sample=sample, variables=variables)
