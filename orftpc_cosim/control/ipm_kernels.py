@@ -734,9 +734,8 @@ def iterate(c, G, h, nl, bn, st, Gs, x, s, z, feas_tol, dual_tol, gap_rel, gap_a
                     Q[i, j] = 2.0 * rs / (la[i] + la[j])
             _svec(Q, q, r0)
         dx, ds, dz = _direction(Kl, Kc, st, L, sc, Gs, rx, bz, q, d, Ri, nl, bn, br, bm)
-        # 1e-4 relative is far inside the 1% left to the boundary
         alpha = min(1.0, 0.99 * _max_step(laml, ds, dz, lam, nl, bn, br, bl, 1.0 / 0.99,
-                                          1e-4))
+                                          1e-7))
         if alpha < min_step:
             break
         # the slacks' step from the primal equation itself, Delta s = -r_z - G dx (it equals
