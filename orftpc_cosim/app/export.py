@@ -170,7 +170,13 @@ def _rewrite(fmu: Path, target: Path, patch, extra: dict[str, str] | None = None
 def host_needs(settings) -> str:
     """What the Python that runs a block FMU must have: numpy and scipy; cvxpy and clarabel
     for an online MPC (it rebuilds its problem when instantiated); numba for its
-    interior-point solver. ``settings``: an ``ORFTPCSettings``, or ``None`` for a block without."""
+    interior-point solver.
+
+    Parameters
+    ----------
+    settings : ORFTPCSettings or None
+        The controller's settings; ``None`` for a block without (the faults, the road).
+    """
     if getattr(settings, "mpc", "") != "online":
         return "numpy and scipy"
     if getattr(settings, "solver", "") == "ipm":
