@@ -18,6 +18,8 @@ def public_callables():
                 continue
             if inspect.isfunction(obj):
                 yield f"{module.__name__}.{name}", obj
+            elif inspect.isfunction(getattr(obj, "py_func", None)):  # compiled with numba
+                yield f"{module.__name__}.{name}", obj.py_func
             elif inspect.isclass(obj):
                 yield f"{module.__name__}.{name}", obj  # the constructor's parameters
                 for mname, meth in vars(obj).items():

@@ -29,13 +29,25 @@ BLAS_FROM = 8
 
 @jit
 def mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """``A @ B`` for small matrices: BLAS from :data:`BLAS_FROM` rows, else loops."""
+    """``A @ B`` for small matrices: BLAS from :data:`BLAS_FROM` rows, else loops.
+
+    Parameters
+    ----------
+    A, B : ndarray
+        The factors (2-D, contiguous).
+    """
     return A @ B if A.shape[0] >= BLAS_FROM else mm_loops(A, B)
 
 
 @jit
 def mm_loops(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """``A @ B`` in loops (no BLAS call's fixed cost)."""
+    """``A @ B`` in loops (no BLAS call's fixed cost).
+
+    Parameters
+    ----------
+    A, B : ndarray
+        The factors (2-D).
+    """
     n, p = A.shape
     out = np.zeros((n, B.shape[1]))
     for i in range(n):
@@ -48,7 +60,13 @@ def mm_loops(A: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 @jit
 def mtm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """``A^T @ B`` for small matrices."""
+    """``A^T @ B`` for small matrices.
+
+    Parameters
+    ----------
+    A, B : ndarray
+        The factors (2-D, contiguous).
+    """
     if A.shape[1] >= BLAS_FROM:
         return A.T @ B
     return mm_loops(A.T.copy(), B)
@@ -56,7 +74,13 @@ def mtm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 @jit
 def mmt(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """``A @ B^T`` for small matrices."""
+    """``A @ B^T`` for small matrices.
+
+    Parameters
+    ----------
+    A, B : ndarray
+        The factors (2-D, contiguous).
+    """
     if A.shape[0] >= BLAS_FROM:
         return A @ B.T
     return mm_loops(A, B.T.copy())
@@ -65,7 +89,15 @@ def mmt(A: np.ndarray, B: np.ndarray) -> np.ndarray:
 @jit
 def cholesky(A: np.ndarray, L: np.ndarray) -> bool:
     """``L`` lower triangular with ``L L^T = A``; ``False`` when ``A`` is not positive
-    definite (a pivot ``<= 0`` or not finite)."""
+    definite (a pivot ``<= 0`` or not finite).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        Symmetric; its lower triangle is read.
+    L : ndarray, shape (n, n)
+        Output.
+    """
     n = A.shape[0]
     for j in range(n):
         s = A[j, j]
@@ -90,7 +122,17 @@ def modified_cholesky(A: np.ndarray, L: np.ndarray, floor: float) -> tuple:
     """``L L^T = A`` with every pivot ``<= floor`` replaced by ``1e64`` (Wright 1999: the
     solve then leaves that direction out; for the normal equations of an interior-point
     method near the optimum, whose rounding makes them indefinite there). Returns the
-    smallest and largest kept pivot (``(inf, 0)`` when none is kept)."""
+    smallest and largest kept pivot (``(inf, 0)`` when none is kept).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        Symmetric; its lower triangle is read.
+    L : ndarray, shape (n, n)
+        Output.
+    floor : float
+        Pivots (squared diagonal entries of ``L``) at or below it are replaced.
+    """
     n = A.shape[0]
     lo, hi = np.inf, 0.0
     for j in range(n):
@@ -114,7 +156,15 @@ def modified_cholesky(A: np.ndarray, L: np.ndarray, floor: float) -> tuple:
 
 @jit
 def lower_inverse(L: np.ndarray, Li: np.ndarray) -> None:
-    """``Li = L^{-1}`` for a lower triangular ``L`` with a nonzero diagonal."""
+    """``Li = L^{-1}`` for a lower triangular ``L`` with a nonzero diagonal.
+
+    Parameters
+    ----------
+    L : ndarray, shape (n, n)
+        Lower triangular.
+    Li : ndarray, shape (n, n)
+        Output.
+    """
     n = L.shape[0]
     Li[:, :] = 0.0
     for j in range(n):
@@ -128,7 +178,17 @@ def lower_inverse(L: np.ndarray, Li: np.ndarray) -> None:
 
 @jit
 def cho_solve(L: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    """``out = (L L^T)^{-1} b``."""
+    """``out = (L L^T)^{-1} b``.
+
+    Parameters
+    ----------
+    L : ndarray, shape (n, n)
+        A lower triangular factor.
+    b : ndarray, shape (n,)
+        Right-hand side.
+    out : ndarray, shape (n,)
+        Output (may not be ``b``).
+    """
     n = L.shape[0]
     for i in range(n):
         t = b[i]
@@ -154,6 +214,15 @@ def nt_scaling(S: np.ndarray, Z: np.ndarray, R: np.ndarray, Ri: np.ndarray,
     ``R^{-1} = diag(lam)^{1/2} V^T L_s^{-1}``. Squaring costs the small ``lam`` relative
     accuracy ``eps (lam_max / lam_min)^2``; the method scales points near the central path
     (``lam`` nearly uniform), where that is below 1e-10.
+
+    Parameters
+    ----------
+    S, Z : ndarray, shape (n, n)
+        The primal and dual block, symmetric positive definite.
+    R, Ri : ndarray, shape (n, n)
+        Outputs: the scaling and its inverse.
+    lam : ndarray, shape (n,)
+        Output: the scaled point.
     """
     n = S.shape[0]
     Ls, Lz = np.empty((n, n)), np.empty((n, n))
@@ -236,7 +305,17 @@ def _below(d: np.ndarray, e: np.ndarray, t: float) -> int:
 def min_eigenvalue_below(A: np.ndarray, t: float, rtol: float) -> float:
     """The smallest eigenvalue of the symmetric ``A`` (overwritten) when it lies below ``t``,
     to ``rtol`` relative; ``t`` itself when none does (tridiagonalization and bisection:
-    only the one eigenvalue the step length needs)."""
+    only the one eigenvalue the step length needs).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        Symmetric; overwritten.
+    t : float
+        Threshold.
+    rtol : float
+        Relative width of the final bisection interval.
+    """
     n = A.shape[0]
     d, e = np.empty(n), np.zeros(n)
     _tridiagonal(A, d, e)
@@ -282,7 +361,15 @@ def _svec(M: np.ndarray, out: np.ndarray, r0: int) -> None:
 @jit
 def blocks(nl, bn):
     """Each block's first row in the vectors (``br``), offset in the flat matrices (``bm``)
-    and in ``lambda`` (``bl``)."""
+    and in ``lambda`` (``bl``), and the two totals.
+
+    Parameters
+    ----------
+    nl : int
+        Orthant rows.
+    bn : ndarray of int64
+        The PSD blocks' sizes.
+    """
     nb = bn.size
     br, bm, bl = np.empty(nb, np.int64), np.empty(nb, np.int64), np.empty(nb, np.int64)
     r, q, t = nl, 0, 0
@@ -345,7 +432,13 @@ def _congruence(Ri, v, out, r0, n, transpose):
 # ----- the iteration ----------------------------------------------------------------------
 @jit
 def csr(G):
-    """``G``'s nonzeros by row: ``(indptr, indices, data)`` (the MPC's ``G`` is 4% dense)."""
+    """``G``'s nonzeros by row: ``(indptr, indices, data)`` (the MPC's ``G`` is 4% dense).
+
+    Parameters
+    ----------
+    G : ndarray, shape (m, nv)
+        Dense constraint matrix.
+    """
     m, nv = G.shape
     ptr = np.zeros(m + 1, np.int64)
     for r in range(m):
@@ -395,7 +488,15 @@ def structure(G, nl, bn, br):
     variables that enter it (``bc``, from ``bcp[b]``), the distinct positions ``(i, j)``
     of nonzeros (``pi``, ``pj``, from ``pp[b]``), and each nonzero's position, local
     variable and value (``nzp``, ``nzc``, ``nzg``, from ``zp[b]``); ``ko[b]``: where the
-    block's compact operator starts."""
+    block's compact operator starts.
+
+    Parameters
+    ----------
+    G : ndarray, shape (m, nv)
+        Dense constraint matrix.
+    nl, bn, br
+        Orthant rows, block sizes and first rows (:func:`blocks`).
+    """
     m, nv = G.shape
     nb = bn.size
     cnt = 0
@@ -656,7 +757,21 @@ def iterate(c, G, h, nl, bn, st, Gs, x, s, z, feas_tol, dual_tol, gap_rel, gap_a
     """The predictor-corrector iteration of the module docstring from ``(x, s, z)``, ``s``
     and ``z`` inside the cone: ``(code, iterations, x, s, z, gap, residual)``, the code an
     index of :data:`~orftpc_cosim.control.ipm.IPM_STATUSES`, the point the best iterate when
-    not solved."""
+    not solved.
+
+    Parameters
+    ----------
+    c, G, h
+        The problem (``G`` dense, ``h`` in Clarabel's layout).
+    nl, bn
+        Orthant rows and block sizes.
+    st, Gs
+        ``G``'s structure (:func:`structure`) and rows (:func:`csr`).
+    x, s, z
+        The starting point.
+    feas_tol, dual_tol, gap_rel, gap_abs, max_iter, min_step, max_cond
+        As :class:`~orftpc_cosim.control.ipm.InteriorPoint`.
+    """
     m, nv = G.shape
     br, bm, bl, nmat, nlam = blocks(nl, bn)
     nu = nl + nlam
@@ -770,7 +885,15 @@ def iterate(c, G, h, nl, bn, st, Gs, x, s, z, feas_tol, dual_tol, gap_rel, gap_a
 @jit
 def cold_start(c, G, h, nl, bn):
     """Section 7.2's starting point: ``x`` minimizes ``|G x - h|``, ``s = h - G x``, ``z`` the
-    least-norm solution of ``G^T z + c = 0``, each shifted into the cone."""
+    least-norm solution of ``G^T z + c = 0``, each shifted into the cone.
+
+    Parameters
+    ----------
+    c, G, h
+        The problem.
+    nl, bn
+        Orthant rows and block sizes.
+    """
     br = blocks(nl, bn)[0]
     Q, Rq = np.linalg.qr(G)
     Qt = np.ascontiguousarray(Q.T)
@@ -784,4 +907,15 @@ def cold_start(c, G, h, nl, bn):
 
 @jit
 def shifted(v, nl, bn, t):
+    """``v + t e``: a warm start's interior shift.
+
+    Parameters
+    ----------
+    v : ndarray
+        A point in Clarabel's layout.
+    nl, bn
+        Orthant rows and block sizes.
+    t : float
+        The shift.
+    """
     return _add_identity(v, nl, bn, blocks(nl, bn)[0], t)
