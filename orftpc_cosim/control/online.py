@@ -308,8 +308,9 @@ class RobustMPC:
     solver : {"clarabel", "ipm"}
         The online solver of the compiled data: Clarabel, or the warm-started interior-point
         method of :mod:`~orftpc_cosim.control.ipm` (then a cold start, then Clarabel, as
-        fallbacks; :attr:`paths` counts which gave each gain). Design solves (:meth:`design`)
-        always use Clarabel.
+        fallbacks; :attr:`paths` counts which gave each gain), compiled with numba when the
+        MPC is built (from numba's on-disk cache after the first time on a machine). Design
+        solves (:meth:`design`) always use Clarabel.
     ipm_options : dict, optional
         Keyword arguments of :class:`~orftpc_cosim.control.ipm.InteriorPoint`.
     strict : float
