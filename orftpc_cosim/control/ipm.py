@@ -132,8 +132,8 @@ class InteriorPoint:
         optimum, and no more is needed.
     gap_rel, gap_abs : float
         Duality gap at which to stop: ``max(gap_abs, gap_rel |c^T x|)``; it bounds how far
-        ``c^T x`` lies above the optimum (the MPC's ``gamma`` needs 1e-6 relative; the
-        benchmark measures about 1e-8).
+        ``c^T x`` lies above the optimum (the MPC's ``gamma`` needs 1e-6 relative;
+        ``benchmarks/mpc_timing.py`` measures it).
     max_iter : int
         Iteration limit (then ``"stall"``).
     shift : float
@@ -143,7 +143,7 @@ class InteriorPoint:
     max_cond : float
         Condition number of the Jacobi-scaled normal equations, estimated from the Cholesky
         pivots, above which they are factored by QR of the scaled operator instead (about
-        ten times slower): never by default, where the MPC's solves (gap 1e-7) converge
+        ten times slower): never by default, where the MPC's solves (gap 1e-6) converge
         with the modified Cholesky factor; a 1e-10 gap needs about 1e10.
 
     Raises
@@ -191,6 +191,7 @@ class InteriorPoint:
                              csr(G))
         _, flat, st, Gs = self._pattern
         vals = G.reshape(-1)[flat]
+        # st[7]: the values of the nonzeros in the PSD blocks, the rows after the orthant's
         return st[:7] + (vals[Gs[0][self.nl]:],) + st[8:], (Gs[0], Gs[1], vals)
 
     def solve(self, G: np.ndarray, h: np.ndarray, warm: bool = True) -> IPMResult:
