@@ -270,3 +270,24 @@ def test_data_of_the_wrong_shape_is_named():
     ipm = InteriorPoint(np.ones(2), 1, [2])
     with pytest.raises(DimensionError, match=r"G must have shape \(4, 2\) and h \(4,\)"):
         ipm.solve(np.zeros((3, 2)), np.zeros(3))
+
+
+def test_building_the_mpc_compiles_the_solver_before_any_sample():
+    """In a fresh process: once RobustMPC(solver="ipm") is built, the compiled iteration
+    and its warm and cold starts hold their signature, so no sample pays for compiling."""
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np\n"
+        "from orftpc_cosim.control import ipm_kernels as k\n"
+        "from orftpc_cosim.control.online import RobustMPC\n"
+        "assert not k.iterate.signatures\n"
+        "A, B = np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[0.005], [0.1]])\n"
+        "RobustMPC([(A, B)], np.eye(2), [[0.1]], 1.0, solver='ipm')\n"
+        "print(len(k.iterate.signatures), len(k.cold_start.signatures),"
+        " len(k.shifted.signatures))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["1", "1", "1"]
