@@ -20,18 +20,35 @@ def paper_run(tmp_path_factory):
     return out, json.loads((out / "metrics.json").read_text())["variants"]
 
 
+#: Relative tolerance of the regression: what another CPU must meet (issue: results that do
+#: not move with the machine). Measured between two OpenBLAS kernels of one machine
+#: (Haswell against Sandybridge): at most 1.2e-5 relative on every metric of these variants.
+REL_TOL = 1e-4
+#: Variants that another CPU moves by more, with the figure measured between the kernels:
+#: the single stroke sensor's loop sits at the actuator limit and one sample stalls on one
+#: kernel and falls back to Clarabel on the other (4.4e-2 on body-acceleration RMS).
+LOOSE = {"single_sensor_dynamic_fault": 0.1}
+#: Which start of the solver gave each gain (warm or cold) is the solver's path, not the
+#: result: the kernels differ by two samples there with the same metrics.
+PATH_ONLY = ("mpc_solver_paths",)
+
+
 def test_every_variant_reproduces_the_stored_reference_run(paper_run):
     """The closed-loop regression: every metric of every variant of the paper scenario equals
-    the stored run (tests/reference/paper_metrics.json) to 1e-9 relative; the message lists
-    every difference."""
+    the stored run (tests/reference/paper_metrics.json) to ``REL_TOL`` relative (integers
+    exactly), with the exceptions above; the message lists every difference."""
     ref = json.loads(REFERENCE.read_text())["variants"]
     got = paper_run[1]
     differences = []
     assert sorted(got) == sorted(ref)
     for variant, metrics in ref.items():
+        loose = variant in LOOSE
         for key, want in metrics.items():
             have = got[variant].get(key)
-            same = (math.isclose(have, want, rel_tol=1e-9, abs_tol=1e-12)
+            if key in PATH_ONLY or (loose and not isinstance(want, float)):
+                continue
+            same = (math.isclose(have, want, rel_tol=LOOSE.get(variant, REL_TOL),
+                                 abs_tol=1e-12)
                     if isinstance(want, float) and isinstance(have, float) else have == want)
             if not same:
                 differences.append(f"{variant}.{key}: reference {want!r}, now {have!r}")

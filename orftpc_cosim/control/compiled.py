@@ -90,7 +90,8 @@ class CompiledProblem:
                 delta.eliminate_zeros()
                 if delta.nnz:
                     self.dA.append((len(cols) - 1, sparse.csc_matrix(-delta)))
-        self.b0, self.Bp = b0, np.column_stack(cols)
+        self.b0 = b0
+        self.Bp = np.column_stack(cols) if cols else np.zeros((b0.size, 0))
         self.n_parameters = sum(sizes)
         self.columns = pp.var_id_to_col
         q = data["c"]

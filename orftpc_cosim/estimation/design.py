@@ -8,19 +8,44 @@ Discrete bounded-real lemma with a common slack ``G``, for the error system
     e(k+1) = (A_r - L_r C) e(k) + (B_r - L_r D_v) v(k), \qquad z = C_z e,
 
 (``D_v`` carries sensor noise into the innovation; zero when absent). Find ``P_r > 0``, ``G``,
-``H_r``, ``mu = gamma^2`` minimizing ``mu`` subject to, for every vertex pair ``(r, j)``:
+``H_r``, ``gamma`` minimizing ``gamma`` subject to, for every vertex pair ``(r, j)``:
 
 .. math::
 
     \begin{bmatrix}
     P_j - G - G^T & G A_r - H_r C & G B_r - H_r D_v & 0 \\
     * & -\lambda^2 P_r & 0 & C_z^T \\
-    * & * & -\mu I & 0 \\
-    * & * & * & -I
-    \end{bmatrix} \prec 0,
+    * & * & -\gamma I & 0 \\
+    * & * & * & -\gamma I
+    \end{bmatrix} \prec 0.
+
+This is method.md 5.1's form (``-mu I`` and ``-I`` on the diagonal, ``mu = gamma^2``) with
+``(P, G, H)`` divided by ``gamma`` and the congruence ``diag(I, I, I, gamma I)``: the same
+set of gains, but linear in ``gamma``, whose variables are about ``gamma`` times smaller
+(the descriptor observer's ``mu`` is 2.4e5 and its ``P`` 3e4 in method.md's form, against
+constant blocks of size 1 and a margin of 1e-5: Clarabel ended "inaccurate" there).
 
 and ``L_r = G^{-1} H_r``; the common ``G`` makes ``L(rho) = G^{-1} sum_r rho_r H_r`` exactly
 the gain certified. ``lambda < 1`` bounds the decay rate (``lambda = 1``: none).
+
+The least ``gamma`` has a flat optimum: its minimizers ``(P_r, G, H_r)`` form a face, and the
+gains of the point a solver returns moved by up to 15% per entry with the CPU. The design is
+made well-posed by :func:`~orftpc_cosim.sdp.solve_well_posed`: after the least ``gamma*``, the
+point of the central path whose gap is ``delta = 1e-3`` of its ``gamma`` is selected,
+
+.. math::
+
+    \min \; \frac{\gamma}{\tau} - \sum_r \log\det(P_r - \epsilon I)
+    - \sum_{r,j} \log\det(-\epsilon I - \mathcal{M}_{rj}), \qquad \nu\tau = \delta\gamma,
+
+unique (the barrier is strictly convex in every variable) and interior (every block holds
+with a margin), so rounding moves the gains by as little as it moves the data.
+
+The descriptor observer (method.md 4.2) is the exception: its open loop is marginal
+(eigenvalues 0.997) and its LMI has a direction no block sees (a skew part of ``G``), and
+neither Clarabel (in the linear form) nor the selection's Newton steps solve it; it keeps
+method.md's form and one Clarabel solve, whose status (``"optimal_inaccurate"`` in the paper
+scenario) is recorded in :attr:`ObserverDesign.status`, not left to a warning.
 
 Strict inequalities are imposed with a margin: ``P_r >= eps I`` and each block ``<= -eps I``.
 After solving, the certificate is re-checked with the numerical values (largest eigenvalue of
@@ -29,6 +54,7 @@ every block matrix, and of ``-P_r``) and the margin reported.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -39,6 +65,7 @@ from orftpc_cosim.errors import DimensionError, InfeasibleLMIError, SettingError
 from orftpc_cosim.estimation.descriptor import descriptor_matrices
 from orftpc_cosim.estimation.dynamic_fault import dynamic_fault_matrices
 from orftpc_cosim.model.lpv import LPVModel, as_matrix
+from orftpc_cosim.sdp import SymmetricVariable, solve_well_posed
 
 
 @dataclass
@@ -56,7 +83,10 @@ class ObserverDesign:
     P, G, H : ndarray
         The certificate.
     status : str
-        Solver status.
+        Solver status of the selection solve.
+    gamma_lower : float
+        A lower bound on the least ``gamma`` (``gamma`` is within ``1 / (1 - delta)`` of the
+        least one).
     """
 
     L: list[np.ndarray]
@@ -66,24 +96,26 @@ class ObserverDesign:
     G: np.ndarray
     H: list[np.ndarray]
     status: str
+    gamma_lower: float = float("nan")
 
 
-def _blocks(A, B, C, Dv, Cz, lam, P, G, H, mu, r, j, lib):
-    """The (r, j) certificate block, for cvxpy expressions (lib=cp) or arrays (lib=np)."""
+def _blocks(A, B, C, Dv, Cz, lam, P, G, H, gamma, r, j, lib, squared=False):
+    """The (r, j) certificate block, for cvxpy expressions (lib=cp) or arrays (lib=np);
+    ``squared``: method.md's form, ``gamma`` standing for ``mu`` and ``-I`` last."""
     n, nv, nz = A[r].shape[0], B[r].shape[1], Cz.shape[0]
     Z = np.zeros
-    mu_eye = mu * np.eye(nv)
     rows = [
         [P[j] - G - G.T, G @ A[r] - H[r] @ C, G @ B[r] - H[r] @ Dv, Z((n, nz))],
         [(G @ A[r] - H[r] @ C).T, -lam ** 2 * P[r], Z((n, nv)), Cz.T],
-        [(G @ B[r] - H[r] @ Dv).T, Z((nv, n)), -mu_eye, Z((nv, nz))],
-        [Z((nz, n)), Cz, Z((nz, nv)), -np.eye(nz)],
+        [(G @ B[r] - H[r] @ Dv).T, Z((nv, n)), -gamma * np.eye(nv), Z((nv, nz))],
+        [Z((nz, n)), Cz, Z((nz, nv)), -(1.0 if squared else gamma) * np.eye(nz)],
     ]
     return lib.bmat(rows) if lib is cp else np.block(rows)
 
 
 def observer_gains(A: Sequence, C, B: Sequence, Cz, Dv=None, decay: float = 1.0,
-                   eps: float = 1e-5, name: str = "observer", hint: str = "") -> ObserverDesign:
+                   eps: float = 1e-5, name: str = "observer", hint: str = "",
+                   delta: float | None = 1e-3) -> ObserverDesign:
     """Polytopic observer gains by the bounded-real LMI of the module docstring.
 
     Parameters
@@ -106,6 +138,12 @@ def observer_gains(A: Sequence, C, B: Sequence, Cz, Dv=None, decay: float = 1.0,
         Name of the LMI for error messages.
     hint : str
         Likely cause to state when infeasible.
+    delta : float or None
+        Relative suboptimality in ``gamma`` of the selected point
+        (:func:`~orftpc_cosim.sdp.solve_well_posed`). ``None``: method.md's form, one
+        Clarabel solve of the least ``mu``, its status recorded (the descriptor observer's
+        marginal LMI: neither Clarabel nor the selection solves the linear form there, see
+        the module docstring).
 
     Returns
     -------
@@ -135,37 +173,60 @@ def observer_gains(A: Sequence, C, B: Sequence, Cz, Dv=None, decay: float = 1.0,
     if not 0 < decay <= 1:
         raise SettingError(f"{name}: decay rate {decay} must be in (0, 1]")
     nr = len(A)
-    P = [cp.Variable((n, n), symmetric=True) for _ in range(nr)]
+    Psym = [SymmetricVariable(n) for _ in range(nr)]
+    P = [p.expr for p in Psym]
     G = cp.Variable((n, n))
     H = [cp.Variable((n, ny)) for _ in range(nr)]
-    mu = cp.Variable(nonneg=True)
+    gamma = cp.Variable()  # > 0 by the blocks
     cons = [p >> eps * np.eye(n) for p in P]
     for r in range(nr):
         for j in range(nr):
-            M = _blocks(A, B, C, Dv, Cz, decay, P, G, H, mu, r, j, cp)
+            M = _blocks(A, B, C, Dv, Cz, decay, P, G, H, gamma, r, j, cp, delta is None)
             cons.append(0.5 * (M + M.T) << -eps * np.eye(M.shape[0]))
-    prob = cp.Problem(cp.Minimize(mu), cons)
-    try:
-        prob.solve(solver=cp.CLARABEL)
-    except cp.SolverError as e:
-        raise InfeasibleLMIError(f"{name} LMI: the solver failed ({e}). {hint}".strip()) from None
-    if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or G.value is None:
-        raise InfeasibleLMIError(
-            f"{name} LMI (bounded-real, {nr} vertices, decay {decay}) has no solution: solver "
-            f"status {prob.status!r}. {hint}".strip())
-    Pv, Gv, Hv, muv = [p.value for p in P], G.value, [h.value for h in H], float(mu.value)
+    lower = float("nan")
+    if delta is None:
+        status = _least_mu(gamma, cons, name, hint)
+    else:
+        try:
+            lower = solve_well_posed(gamma, cons, f"{name} LMI (bounded-real, {nr} vertices, decay "
+                             f"{decay})", delta=delta).lower_bound
+        except InfeasibleLMIError as exc:
+            raise InfeasibleLMIError(f"{exc}. {hint}".strip()) from None
+        status = "optimal"
+    Pv, Gv, Hv, gv = [p.value for p in Psym], G.value, [h.value for h in H], float(gamma.value)
     worst = max(float(np.max(np.linalg.eigvalsh(-p))) for p in Pv)
     for r in range(nr):
         for j in range(nr):
-            M = _blocks(A, B, C, Dv, Cz, decay, Pv, Gv, Hv, muv, r, j, np)
+            M = _blocks(A, B, C, Dv, Cz, decay, Pv, Gv, Hv, gv, r, j, np, delta is None)
             worst = max(worst, float(np.max(np.linalg.eigvalsh(0.5 * (M + M.T)))))
     if worst >= 0:
         raise InfeasibleLMIError(
-            f"{name} LMI: the solver returned {prob.status!r} but the certificate does not hold "
+            f"{name} LMI: at the selected point the certificate does not hold "
             f"(largest eigenvalue {worst:.3g} >= 0). {hint}".strip())
     Gi = np.linalg.inv(Gv)
-    return ObserverDesign(L=[Gi @ h for h in Hv], gamma=float(np.sqrt(muv)), margin=-worst,
-                          P=Pv, G=Gv, H=Hv, status=prob.status)
+    if delta is None:  # P, G, H and mu of method.md's form: gamma = sqrt(mu), same gains
+        return ObserverDesign(L=[Gi @ h for h in Hv], gamma=float(np.sqrt(gv)), margin=-worst,
+                              P=Pv, G=Gv, H=Hv, status=status)
+    return ObserverDesign(L=[Gi @ h for h in Hv], gamma=gv, margin=-worst,
+                          P=Pv, G=Gv, H=Hv, status=status,
+                          gamma_lower=lower)
+
+
+def _least_mu(mu: cp.Variable, cons: list, name: str, hint: str) -> str:
+    """One Clarabel solve of ``min mu`` (method.md's form); its status, counted by the
+    caller, never a warning."""
+    prob = cp.Problem(cp.Minimize(mu), cons)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the status is returned and reported
+        try:
+            prob.solve(solver=cp.CLARABEL)
+        except cp.SolverError as e:
+            raise InfeasibleLMIError(f"{name} LMI: the solver failed ({e}). {hint}".strip()) \
+                from None
+    if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or mu.value is None:
+        raise InfeasibleLMIError(f"{name} LMI has no solution: solver status "
+                                 f"{prob.status!r}. {hint}".strip())
+    return prob.status
 
 
 def common_lyapunov_exists(A: Sequence, eps: float = 1e-7) -> bool:
@@ -254,7 +315,7 @@ def design_observer(model: LPVModel, observer: str, weights: ObserverWeights) ->
                 "stable, and the descriptor observer's state error evolves with the open-loop A "
                 "(method.md 4.2); lower Ns or beta.")
         return observer_gains(Ab, dm["E2"], Bd, Cz, decay=1.0, name="descriptor observer",
-                              hint=hint)
+                              hint=hint, delta=None)
     aug = dynamic_fault_matrices(model)
     nw = model.D[0].shape[1]
     inc = np.atleast_1d(np.asarray(weights.fault_increment, float))
