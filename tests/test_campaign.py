@@ -99,7 +99,9 @@ def test_a_dask_cluster_gives_the_same_rows(pool_run, tmp_path):
                                   dashboard_address=None) as cluster:
         dask_df = run_campaign(campaign, tmp_path / "dask", scheduler=cluster.scheduler_address,
                                progress=False)
-    pd.testing.assert_frame_equal(comparable(dask_df), comparable(df))
+    # dask's workers run BLAS on one thread: other rounding, so the rows agree to the
+    # tolerance the results hold on any machine (the regression's), not bit for bit
+    pd.testing.assert_frame_equal(comparable(dask_df), comparable(df), rtol=1e-4)
 
 
 def test_the_report_summarizes_and_draws(pool_run, capsys):

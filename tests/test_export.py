@@ -124,7 +124,7 @@ def test_every_exported_fmu_validates_and_describes_itself(exports, fmi):
 
 def test_the_online_controller_says_it_needs_cvxpy(exports):
     md = read_model_description(str(exports["dynamic_fault", 2] / "ORFTPCController.fmu"))
-    assert "cvxpy and clarabel" in md.description
+    assert "cvxpy, clarabel and numba" in md.description  # the paper scenario's ipm
 
 
 def test_the_host_needs_numba_only_with_the_interior_point_solver():

@@ -81,7 +81,8 @@ class ObserverDesign:
     margin : float
         ``-max`` eigenvalue over every certificate block (> 0 means certified).
     P, G, H : ndarray
-        The certificate.
+        The certificate, in method.md 5.1's variables (``-mu I`` and ``-I`` on the
+        diagonal, ``mu = gamma^2``) whichever form was solved.
     status : str
         Solver status of the selection solve.
     gamma_lower : float
@@ -207,8 +208,10 @@ def observer_gains(A: Sequence, C, B: Sequence, Cz, Dv=None, decay: float = 1.0,
     if delta is None:  # P, G, H and mu of method.md's form: gamma = sqrt(mu), same gains
         return ObserverDesign(L=[Gi @ h for h in Hv], gamma=float(np.sqrt(gv)), margin=-worst,
                               P=Pv, G=Gv, H=Hv, status=status)
+    # the certificate in method.md's variables (mu = gamma^2): (gamma P, gamma G, gamma H)
     return ObserverDesign(L=[Gi @ h for h in Hv], gamma=gv, margin=-worst,
-                          P=Pv, G=Gv, H=Hv, status=status,
+                          P=[gv * p for p in Pv], G=gv * Gv, H=[gv * h for h in Hv],
+                          status=status,
                           gamma_lower=lower)
 
 
