@@ -42,6 +42,7 @@ from orftpc_cosim.control.solution import (
 )
 from orftpc_cosim.errors import DimensionError, InfeasibleLMIError, SettingError
 from orftpc_cosim.model.lpv import as_matrix
+from orftpc_cosim.sdp import SymmetricVariable
 
 
 @dataclass
@@ -98,23 +99,6 @@ def _psd_sqrt(M: np.ndarray) -> np.ndarray:
     return (V * np.sqrt(np.clip(w, 0, None))) @ V.T
 
 
-class _SymVar:
-    """A symmetric matrix variable built from a plain vector (keeps its column in the
-    compiled program): ``M = reshape(T m)``."""
-
-    def __init__(self, n: int):
-        iu = np.triu_indices(n)
-        T = np.zeros((n * n, len(iu[0])))
-        for k, (i, j) in enumerate(zip(*iu)):
-            T[i * n + j, k] = T[j * n + i, k] = 1.0
-        self.n, self.T = n, T
-        self.var = cp.Variable(len(iu[0]))
-        self.expr = cp.reshape(T @ self.var, (n, n), order="C")
-
-    def value_of(self, vec: np.ndarray) -> np.ndarray:
-        return (self.T @ vec).reshape(self.n, self.n)
-
-
 def _vertices(vertices: Sequence) -> tuple[list, list, list]:
     """``A``, ``B``, ``D`` lists from ``(A, B)`` or ``(A, B, D)`` vertices, shapes checked."""
     if len(vertices) == 0:
@@ -161,9 +145,10 @@ class _Program:
         self.X = cp.Variable((nx, nx), name="X")
         self.Y = cp.Variable((nu, nx), name="Y")
         # Zhat of the input LMI: with one input fixed at its bound (module lmi)
-        self.Z = _SymVar(nu) if nu > 1 else None
+        self.Z = SymmetricVariable(nu) if nu > 1 else None
         Zhat = self.Z.expr if self.Z is not None else (1 - self.eps) * np.ones((1, 1))
-        self.Msym = [_SymVar(nx)] if self.common else [_SymVar(nx) for _ in mpc.A]
+        self.Msym = ([SymmetricVariable(nx)] if self.common
+                     else [SymmetricVariable(nx) for _ in mpc.A])
         if self.common:
             X = self.Msym[0].expr
             M, XX = [X] * len(mpc.A), 2 * X  # X + X^T with X = M symmetric
@@ -176,7 +161,7 @@ class _Program:
             cons.append(cp.diag(self.Z.expr) <= 1 - self.eps)
         objective = self.g
         nz = len(mpc.zmax)
-        self.Zo = _SymVar(nz) if nz else None
+        self.Zo = SymmetricVariable(nz) if nz else None
         # a plain variable with its sign as a constraint: cvxpy replaces variables that carry
         # attributes, and the compiled path reads this one by its id
         self.sigma = cp.Variable(nz, name="sigma") if nz and soft else None
