@@ -1,6 +1,6 @@
 r"""Well-posed LMI designs: one point of the near-optimal set that rounding cannot move (the
-observer gains of :mod:`~orftpc_cosim.estimation.design` and the offline MPC levels of
-:mod:`~orftpc_cosim.control.offline` are designed this way).
+dynamic-fault observer gains of :mod:`~orftpc_cosim.estimation.design` are designed this
+way).
 
 An LMI design ``min f(v) s.t. F_k(v) >= 0`` (``f`` affine, ``F_k`` affine and symmetric, of
 sizes ``n_k``) often has a flat optimum: ``f*`` is unique but the minimizers form a face,
@@ -32,11 +32,13 @@ How it is computed: Clarabel finds a strictly feasible point (the largest ``t <=
 method runs in the conic form of the compiled data
 (:class:`~orftpc_cosim.control.compiled.CompiledProblem`): from ``tau = f / nu`` at that
 point, ``tau`` divided by 10 per solve down to the fixed point, each solve damped Newton
-steps warm-started from the last, run until the Newton decrement reaches the rounding of the
-barrier's value. The self-concordant barrier makes Newton's method converge from any
-interior point, quadratically near the minimizer, to the last digits; no solver's optimum
-enters the result (Clarabel's own ``min f`` ends "inaccurate" or fails on these LMIs, and
-its exponential-cone form of ``log det`` stalls). Failures are refused with
+steps warm-started from the last. The self-concordant barrier makes Newton's method converge
+from any interior point, quadratically near the minimizer; it stops at a decrement of
+``NEWTON_TOL`` relative to the barrier's value, or where no step decreases it any more below
+``STALL_TOL`` (the accuracy the Newton system reaches on an ill-conditioned design: about
+1e-6 relative in the dynamic-fault observer's gains). No solver's optimum enters the result
+(Clarabel's own ``min f`` ends "inaccurate" or fails on these LMIs, and its exponential-cone
+form of ``log det`` stalls). Failures are refused with
 :class:`~orftpc_cosim.errors.InfeasibleLMIError` naming the design, the stage and the status.
 """
 

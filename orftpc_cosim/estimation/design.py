@@ -30,16 +30,17 @@ the gain certified. ``lambda < 1`` bounds the decay rate (``lambda = 1``: none).
 
 The least ``gamma`` has a flat optimum: its minimizers ``(P_r, G, H_r)`` form a face, and the
 gains of the point a solver returns moved by up to 15% per entry with the CPU. The design is
-made well-posed by :func:`~orftpc_cosim.sdp.solve_well_posed`: after the least ``gamma*``, the
-point of the central path whose gap is ``delta = 1e-3`` of its ``gamma`` is selected,
+made well-posed by :func:`~orftpc_cosim.sdp.solve_well_posed`: the point of the central path
+whose gap is ``delta = 1e-3`` of its ``gamma`` is selected,
 
 .. math::
 
     \min \; \frac{\gamma}{\tau} - \sum_r \log\det(P_r - \epsilon I)
     - \sum_{r,j} \log\det(-\epsilon I - \mathcal{M}_{rj}), \qquad \nu\tau = \delta\gamma,
 
-unique (the barrier is strictly convex in every variable) and interior (every block holds
-with a margin), so rounding moves the gains by as little as it moves the data.
+unique (the barrier is strictly convex on the row space of the blocks' map, its null space
+fixed at zero) and interior (every block holds with a margin), so rounding moves the gains
+by about as much as it moves the data.
 
 The descriptor observer (method.md 4.2) is the exception: its open loop is marginal
 (eigenvalues 0.997) and its LMI has a direction no block sees (a skew part of ``G``), and
@@ -84,7 +85,8 @@ class ObserverDesign:
         The certificate, in method.md 5.1's variables (``-mu I`` and ``-I`` on the
         diagonal, ``mu = gamma^2``) whichever form was solved.
     status : str
-        Solver status of the selection solve.
+        ``"optimal"`` for a well-posed selection; Clarabel's status for method.md's form
+        (``delta=None``).
     gamma_lower : float
         A lower bound on the least ``gamma`` (``gamma`` is within ``1 / (1 - delta)`` of the
         least one).
@@ -189,8 +191,8 @@ def observer_gains(A: Sequence, C, B: Sequence, Cz, Dv=None, decay: float = 1.0,
         status = _least_mu(gamma, cons, name, hint)
     else:
         try:
-            lower = solve_well_posed(gamma, cons, f"{name} LMI (bounded-real, {nr} vertices, decay "
-                             f"{decay})", delta=delta).lower_bound
+            what = f"{name} LMI (bounded-real, {nr} vertices, decay {decay})"
+            lower = solve_well_posed(gamma, cons, what, delta=delta).lower_bound
         except InfeasibleLMIError as exc:
             raise InfeasibleLMIError(f"{exc}. {hint}".strip()) from None
         status = "optimal"
