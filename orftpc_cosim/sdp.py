@@ -57,7 +57,7 @@ from orftpc_cosim.errors import InfeasibleLMIError, SettingError
 
 #: Clarabel's settings for the design's conic solves: the exact path (no chordal
 #: decomposition, which ends "almost solved" on these LMIs).
-DESIGN_SETTINGS = {"chordal_decomposition_enable": False}
+DESIGN_SETTINGS = {"chordal_decomposition_enable": False, "max_threads": 1}
 #: Barrier solves at most, and the relative change of ``tau`` at which the fixed point is
 #: taken as reached; Newton steps per barrier solve at most, and the squared Newton
 #: decrement at which a barrier solve has converged.

@@ -131,3 +131,27 @@ def test_stroke_and_output_constraint_settings_are_checked():
                      "output_constraints[1]", "output_constraints[2].row",
                      "output_constraints[3].limit"):
         assert expected in text
+
+
+def test_small_bump_online_certifies_the_estimated_stroke_and_no_more(tmp_path):
+    """examples/paper_small_bump.toml online: every sample's gain is certified with the hard
+    limit, so the estimated stroke stays inside 0.04 m; the true stroke, which the MPC's
+    constraint does not cover (the observer's error), exceeds it at one sample by less than
+    1 mm, as the scenario's description says."""
+    import json
+
+    import pandas as pd
+
+    from orftpc_cosim.app.cli import main
+
+    assert main(["run", "examples/paper_small_bump.toml", "--out", str(tmp_path), "--quiet",
+                 "--no-figures", "--variant", "dynamic_fault"]) == 0
+    m = json.loads((tmp_path / "metrics.json").read_text())["variants"]["dynamic_fault"]
+    counts = m["mpc_status_counts"]
+    assert counts["optimal"] + counts["skipped"] == sum(counts.values())
+    tr = pd.read_csv(tmp_path / "variants" / "dynamic_fault" / "trace.csv")
+    assert (tr["controller.output_slack"] == 0).all()
+    assert tr["controller.xhat[3]"].abs().max() < 0.04
+    # what the description says of the true stroke: one sample over, by less than 1 mm
+    over = tr["plant.x3"].abs() - 0.04
+    assert (over > 0).sum() <= 1 and over.max() < 1e-3

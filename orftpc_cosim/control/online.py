@@ -42,7 +42,10 @@ from orftpc_cosim.control.solution import (
 )
 from orftpc_cosim.errors import DimensionError, InfeasibleLMIError, SettingError
 from orftpc_cosim.model.lpv import as_matrix
-from orftpc_cosim.sdp import SymmetricVariable
+from orftpc_cosim.sdp import SymmetricVariable, solve_well_posed
+
+#: Relative suboptimality of a design solve's selected point (:meth:`RobustMPC.design`).
+DESIGN_DELTA = 1e-5
 
 
 @dataclass
@@ -454,9 +457,15 @@ class RobustMPC:
         ``diag(1, s)``, ``diag(s, I)``, ``diag(I/s, I, I/s, I, I)``) turns them into the same
         LMIs at the unit state ``d`` with input bound ``Z~_ii <= 1 / s^2`` (written as
         ``Zhat = s^2 Z~``, :mod:`~orftpc_cosim.control.lmi`), ``D_r / s`` and nesting bounds
-        ``inside_r / s^2``. That scaled problem is what Clarabel solves, so
-        the small states of an offline sequence are as well posed as the large ones;
-        ``F = Y~ X~^-1``, ``gamma = s^2 gamma~``, ``M_r = s^2 M~_r``.
+        ``inside_r / s^2``. That scaled problem is what is solved, so the small states of
+        an offline sequence are as well posed as the large ones; ``F = Y~ X~^-1``,
+        ``gamma = s^2 gamma~``, ``M_r = s^2 M~_r``.
+
+        Its optimum is flat (the gains of Clarabel's point moved by 1.6e-3 with the CPU):
+        the solution is the central-path point of :func:`~orftpc_cosim.sdp.solve_well_posed`
+        whose gap is ``DESIGN_DELTA = 1e-5`` of its ``gamma``, unique and interior (a closed-form
+        optimum, such as the LQR gain of one vertex, is met to about 1e-5).
+
         Parameters
         ----------
         x : array_like
@@ -470,8 +479,8 @@ class RobustMPC:
         Raises
         ------
         InfeasibleLMIError
-            When Clarabel finds no solution, or the certificate (or the nesting) fails the
-            eigenvalue check.
+            When the LMIs have no strictly feasible point, the selection fails, or the
+            certificate (or the nesting) fails the eigenvalue check.
         """
         xn, sc = self._scaled(x)
         if sc == 0:
@@ -497,19 +506,13 @@ class RobustMPC:
         zbound = self._zbound_at(sc, eps) if prog.zbound is not None else None
         if zbound is not None:
             prog.zbound.value = zbound
-        problem = cp.Problem(prog.problem.objective, cons)
         what = "robust MPC LMI" + (" with the output limits" if zbound is not None else "")
         try:
-            # a design solve affords Clarabel's exact path: without the chordal decomposition,
-            # whose solves end "almost solved" or numerically stuck on these LMIs
-            problem.solve(solver=cp.CLARABEL,
-                          **{"chordal_decomposition_enable": False, **self.solver_options})
-        except cp.SolverError as exc:
-            raise InfeasibleLMIError(f"{what}: the solver failed ({exc}). "
-                                     + self._hint(sc)) from None
-        if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            raise InfeasibleLMIError(f"{what}: solver status {problem.status}. "
-                                     + self._hint(sc))
+            # the level's point that rounding cannot move (its optimum is flat): the
+            # central-path point of orftpc_cosim.sdp, within delta of the least gamma
+            solve_well_posed(prog.problem.objective.args[0], cons, what, delta=DESIGN_DELTA)
+        except InfeasibleLMIError as exc:
+            raise InfeasibleLMIError(f"{exc}. " + self._hint(sc)) from None
         c = prog.values("solved")
         margin = self.certificate_margin(xn / sc, c.gamma, c.X, c.Y, c.M, c.Z, sc, ds, c.Zo,
                                          self._relaxed(sc, c.sigma))
