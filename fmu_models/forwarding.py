@@ -15,6 +15,9 @@ import importlib
 import math
 import os
 import pickle
+import shutil
+import sys
+import tempfile
 from functools import partial
 from pathlib import Path
 
@@ -26,9 +29,14 @@ def sources_digest() -> str:
     """SHA-256 of the ``.py`` files of :data:`PACKAGES` as they are imported here: the
     export records it, and a loading FMU compares it, so that a pickled slave never meets
     other code than the one it was designed with."""
+    return _digest([Path(next(iter(importlib.import_module(pkg).__path__)))
+                    for pkg in PACKAGES])
+
+
+def _digest(roots: list[Path]) -> str:
+    """SHA-256 of the ``.py`` files below the package folders ``roots``, by relative path."""
     digest = hashlib.sha256()
-    for pkg in PACKAGES:
-        root = Path(next(iter(importlib.import_module(pkg).__path__)))
+    for root in roots:
         for f in sorted(root.rglob("*.py")):
             if "__pycache__" not in f.parts:
                 digest.update(f.relative_to(root.parent).as_posix().encode())
@@ -36,11 +44,51 @@ def sources_digest() -> str:
     return digest.hexdigest()
 
 
+def stable_sources(resources: str) -> Path | None:
+    """Make the packages bundled in ``resources`` importable from a per-user folder named by
+    their digest (``<cache>/sources/<digest>``, the FMU cache of
+    :func:`fmu_models.build.cache_dir`), copied there once, instead of from this FMU's
+    unpacked resources, which an importer unpacks into a new temporary folder for every run.
+    Code compiled and cached beside its sources (numba's, for the interior-point solver)
+    then survives from run to run. Nothing changes where the host Python already imports
+    the package, or where the FMU bundles no sources.
+
+    Parameters
+    ----------
+    resources : str
+        The FMU's unpacked ``resources`` folder.
+
+    Returns
+    -------
+    Path or None
+        The folder put first on ``sys.path``, or ``None`` when nothing changed.
+    """
+    bundled = [Path(resources) / pkg for pkg in PACKAGES]
+    if "orftpc_cosim" in sys.modules or not all(p.is_dir() for p in bundled):
+        return None
+    from fmu_models.build import cache_dir
+
+    target = cache_dir() / "sources" / _digest(bundled)
+    if not target.is_dir():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=".part-", dir=target.parent))
+        for src in bundled:
+            shutil.copytree(src, stage / src.name,
+                            ignore=shutil.ignore_patterns("__pycache__"))
+        try:
+            os.rename(stage, target)  # complete or absent: never half a copy
+        except OSError:  # another process copied it first
+            shutil.rmtree(stage, ignore_errors=True)
+    sys.path.insert(0, str(target))
+    return target
+
+
 class Forwarding:
     """The slave of ``resources/block.pkl`` and the state of its FMU."""
 
     def load(self, resources: str) -> dict:
         """Read the spec, keep the slave; returns the spec (model name, variables, ...)."""
+        stable_sources(resources)
         here = sources_digest()
         with open(os.path.join(resources, "block.pkl"), "rb") as f:
             spec = pickle.load(f)

@@ -114,3 +114,44 @@ def test_outputs_are_written(paper_run):
         for key in ("body_acc_max", "body_acc_rms", "susp_defl_max", "susp_defl_rms",
                     "tire_defl_max", "tire_defl_rms", "u_max", "stroke_violations"):
             assert math.isfinite(v[key])
+
+
+def _numbers_agree(doc: str, fresh: str) -> bool:
+    """A printed number equals a fresh one to the precision shown (half a unit of its last
+    digit) within the reproducibility tolerance ``REL_TOL``."""
+    a, b = (float(t.rstrip("%")) for t in (doc, fresh))
+    digits = doc.rstrip("%").split("e")[0]
+    unit = 10.0 ** -(len(digits.split(".")[1]) if "." in digits else 0)
+    if "e" in doc:
+        unit *= 10.0 ** int(doc.split("e")[1])
+    return abs(a - b) <= 0.5 * unit + REL_TOL * abs(b) + 1e-12
+
+
+@pytest.mark.parametrize("doc", ["README.md", "docs/results.md"])
+def test_the_docs_print_what_the_paper_run_prints(paper_run, doc):
+    """The block ``results:paper`` of the docs (written by docs/make_results.py) equals what
+    this fresh run prints, number by number, to the precision shown."""
+    import importlib.util
+
+    root = Path(__file__).parents[1]
+    spec = importlib.util.spec_from_file_location("make_results", root / "docs" /
+                                                  "make_results.py")
+    make_results = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make_results)
+    BLOCK, printed = make_results.BLOCK, make_results.printed
+    text = (root / doc).read_text()
+    blocks = {m.group(2): m.group(0) for m in BLOCK.finditer(text)}
+    shown = blocks["paper"].split("```")[1].strip().splitlines()
+    fresh = printed(paper_run[1]).splitlines()
+    assert len(shown) == len(fresh), f"{doc}: {len(shown)} lines, the run prints {len(fresh)}"
+    for a, b in zip(shown, fresh):
+        ta, tb = a.replace("{", " ").replace("}", " ").replace(",", " ").split(), \
+            b.replace("{", " ").replace("}", " ").replace(",", " ").split()
+        assert len(ta) == len(tb), f"{doc}: {a!r} against {b!r}"
+        for x, y in zip(ta, tb):
+            try:
+                float(y.rstrip("%"))
+            except ValueError:
+                assert x == y, f"{doc}: {a!r} against {b!r}"
+                continue
+            assert _numbers_agree(x, y), f"{doc}: {x} where the run prints {y}, in {b!r}"

@@ -2,6 +2,7 @@
 against fmpy's own SSP simulator and validator, and with bad input."""
 
 import json
+import os
 import pickle
 import subprocess
 import sys
@@ -133,9 +134,10 @@ def test_the_host_needs_numba_only_with_the_interior_point_solver():
     from orftpc_cosim.app.export import host_needs
     from orftpc_cosim.blocks.settings import ORFTPCSettings
 
-    online = ORFTPCSettings(mpc="online")
+    online = ORFTPCSettings(mpc="online", solver="clarabel")
     assert host_needs(online) == "numpy, scipy, cvxpy and clarabel"
     assert host_needs(replace(online, solver="ipm")) == "numpy, scipy, cvxpy, clarabel and numba"
+    assert host_needs(ORFTPCSettings(mpc="online")) == host_needs(replace(online, solver="ipm"))
     assert host_needs(replace(online, mpc="offline", solver="ipm")) == "numpy and scipy"
     assert host_needs(None) == "numpy and scipy"
 
@@ -312,3 +314,33 @@ def test_an_fmu_exported_from_other_sources_says_so(exports, tmp_path, capsys):
     rc = cosim(["run", str(folder / "system.toml"), "--out", str(tmp_path / "r")])
     err = capsys.readouterr().err
     assert rc == 1 and "export again" in err and "000000000000" in err
+
+
+INSTANTIATE = """
+import sys
+from fmpy import extract, instantiate_fmu, read_model_description
+fmu = sys.argv[1]
+inst = instantiate_fmu(extract(fmu), read_model_description(fmu))
+print(next(iter(sys.modules["orftpc_cosim"].__path__)))
+inst.terminate()
+inst.freeInstance()
+"""
+
+
+def test_an_exported_ipm_controller_compiles_once_per_machine(exports, tmp_path):
+    """The online controller (solver ipm) in two fresh processes outside the checkout: both
+    import the sources the FMU bundles from the same per-user folder named by their digest
+    (not from the new temporary folder each process unpacks), and after the first, numba's
+    compiled code is cached there (benchmarks/exported_start.py times both)."""
+    fmu = str(exports["dynamic_fault", 2] / "ORFTPCController.fmu")
+    env = {**os.environ, "ORFTPC_COSIM_CACHE": str(tmp_path / "cache")}
+    env.pop("PYTHONPATH", None)
+    where = []
+    for _ in range(2):
+        out = subprocess.run([sys.executable, "-c", INSTANTIATE, fmu], capture_output=True,
+                             text=True, cwd=tmp_path, env=env)
+        assert out.returncode == 0, out.stderr
+        where.append(out.stdout.strip().splitlines()[-1])
+        assert list(Path(where[-1]).glob("control/__pycache__/ipm_kernels.*.nbi"))
+    assert where[0] == where[1]
+    assert Path(where[0]).is_relative_to(tmp_path / "cache" / "sources")

@@ -157,3 +157,16 @@ def test_dimension_errors_name_the_argument():
         DescriptorObserver(m, [np.zeros((5, 2))])
     with pytest.raises(DimensionError, match="vertex list is empty"):
         LPVModel(A=[], B=[], D=[], C=np.eye(1), Ts=0.01, weights=None)
+
+
+def test_an_inaccurate_design_solve_is_reported_not_warned():
+    """The descriptor observer's LMI ends "inaccurate" in Clarabel: the status is recorded in
+    the design, and no library warning reaches the user (warnings raised as errors here)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        d = design_observer(normalized_model(np.array([[0, 0, 1.0, 0], [0, 0, 0, 1.0]])),
+                            "descriptor", ObserverWeights())
+        assert common_lyapunov_exists(normalized_model().A)
+    assert d.status in ("optimal", "optimal_inaccurate") and d.margin > 0

@@ -24,6 +24,7 @@ block hands this class the normalized model.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -248,7 +249,9 @@ class _Program:
             self.zbound.value = zbound
         self.eps.value = self.strict
         try:
-            self.problem.solve(solver=cp.CLARABEL)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the status is the candidate's, counted
+                self.problem.solve(solver=cp.CLARABEL)
         except cp.SolverError:
             return Candidate("stall", np.nan, None, None, [], None)
         st = self.problem.status
@@ -298,7 +301,9 @@ class RobustMPC:
         method of :mod:`~orftpc_cosim.control.ipm` (then a cold start, then Clarabel, as
         fallbacks; :attr:`paths` counts which gave each gain), compiled with numba when the
         MPC is built (from numba's on-disk cache after the first time on a machine). Design
-        solves (:meth:`design`) always use Clarabel.
+        solves (:meth:`design`) use :func:`~orftpc_cosim.sdp.solve_well_posed`. The
+        scenarios' default is ``"ipm"`` (:class:`~orftpc_cosim.blocks.settings.
+        ORFTPCSettings`); this class keeps ``"clarabel"``, which ``fast=False`` needs.
     ipm_options : dict, optional
         Keyword arguments of :class:`~orftpc_cosim.control.ipm.InteriorPoint`.
     strict : float

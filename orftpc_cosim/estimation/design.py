@@ -255,7 +255,9 @@ def common_lyapunov_exists(A: Sequence, eps: float = 1e-7) -> bool:
         M = a.T @ P @ a - P
         cons.append(0.5 * (M + M.T) << -eps * np.eye(n))
     prob = cp.Problem(cp.Minimize(0), cons)
-    prob.solve(solver=cp.CLARABEL)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a feasibility test: its answer is the status
+        prob.solve(solver=cp.CLARABEL)
     return prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 
 
