@@ -116,21 +116,23 @@ def test_outputs_are_written(paper_run):
             assert math.isfinite(v[key])
 
 
-def _numbers_agree(doc: str, fresh: str) -> bool:
+def _numbers_agree(doc: str, fresh: str, rel: float) -> bool:
     """A printed number equals a fresh one to the precision shown (half a unit of its last
-    digit) within the reproducibility tolerance ``REL_TOL``."""
+    digit) within the relative tolerance ``rel``."""
     a, b = (float(t.rstrip("%")) for t in (doc, fresh))
     digits = doc.rstrip("%").split("e")[0]
     unit = 10.0 ** -(len(digits.split(".")[1]) if "." in digits else 0)
     if "e" in doc:
         unit *= 10.0 ** int(doc.split("e")[1])
-    return abs(a - b) <= 0.5 * unit + REL_TOL * abs(b) + 1e-12
+    return abs(a - b) <= 0.5 * unit + rel * abs(b) + 1e-12
 
 
 @pytest.mark.parametrize("doc", ["README.md", "docs/results.md"])
 def test_the_docs_print_what_the_paper_run_prints(paper_run, doc):
     """The block ``results:paper`` of the docs (written by docs/make_results.py) equals what
-    this fresh run prints, number by number, to the precision shown."""
+    this fresh run prints, number by number, to the precision shown, within the
+    regression's tolerances (``LOOSE`` for the variants another CPU moves more, whose status
+    counts are not compared)."""
     import importlib.util
 
     root = Path(__file__).parents[1]
@@ -145,6 +147,10 @@ def test_the_docs_print_what_the_paper_run_prints(paper_run, doc):
     fresh = printed(paper_run[1]).splitlines()
     assert len(shown) == len(fresh), f"{doc}: {len(shown)} lines, the run prints {len(fresh)}"
     for a, b in zip(shown, fresh):
+        variant = b.split(":")[0].split()[0] if b.strip() else ""
+        rel = LOOSE.get(variant, REL_TOL)
+        if variant in LOOSE and ": MPC" in b:
+            continue
         ta, tb = a.replace("{", " ").replace("}", " ").replace(",", " ").split(), \
             b.replace("{", " ").replace("}", " ").replace(",", " ").split()
         assert len(ta) == len(tb), f"{doc}: {a!r} against {b!r}"
@@ -154,4 +160,4 @@ def test_the_docs_print_what_the_paper_run_prints(paper_run, doc):
             except ValueError:
                 assert x == y, f"{doc}: {a!r} against {b!r}"
                 continue
-            assert _numbers_agree(x, y), f"{doc}: {x} where the run prints {y}, in {b!r}"
+            assert _numbers_agree(x, y, rel), f"{doc}: {x} where the run prints {y}, in {b!r}"

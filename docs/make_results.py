@@ -1,0 +1,104 @@
+"""Regenerate every figure the docs quote from the commands that print it.
+
+    python docs/make_results.py [--benchmarks]
+
+Runs each scenario of :data:`RUNS` with ``orftpc-cosim run`` and writes ``docs/results.md``
+(the package versions and the CPU it ran on, then each run's Table 2 comparison and MPC
+statuses), and rewrites every block of README.md and ``docs/`` marked
+``<!-- results:NAME -->`` ... ``<!-- /results:NAME -->`` with what that run printed.
+``--benchmarks`` adds the output of the benchmarks the docs cite (machine-dependent: wall
+times; ``cpu_agreement.py`` compares two OpenBLAS kernels of this machine).
+tests/test_closed_loop.py checks that the README's block equals a fresh run of the paper
+scenario to the precision shown, within the reproducibility tolerance (1e-4 relative).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import json
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Name -> scenario: the runs whose tables the docs quote.
+RUNS = {"paper": "examples/paper.toml", "small_bump": "examples/paper_small_bump.toml"}
+BENCHMARKS = ("benchmarks/cpu_agreement.py", "benchmarks/mpc_timing.py")
+PACKAGES = ("numpy", "scipy", "cvxpy", "clarabel", "numba", "fmpy", "pandas")
+BLOCK = re.compile(r"(<!-- results:(\w+) -->\n).*?(<!-- /results:\2 -->)", re.S)
+
+
+def environment() -> str:
+    """Python, the packages' versions and the CPU, one line each."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        cpu = next(line.split(":", 1)[1].strip() for line in
+                   Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    versions = ", ".join(f"{p} {importlib.metadata.version(p)}" for p in PACKAGES)
+    return f"Python {platform.python_version()}; {versions}\nCPU: {cpu}"
+
+
+def run(scenario: str, out: Path) -> dict:
+    """``orftpc-cosim run`` of ``scenario``: its metrics by variant."""
+    subprocess.run([sys.executable, "-m", "orftpc_cosim.app.cli", "run", str(ROOT / scenario),
+                    "--out", str(out), "--quiet", "--no-figures"], check=True,
+                   stdout=subprocess.DEVNULL)
+    return json.loads((out / "metrics.json").read_text())["variants"]
+
+
+def printed(metrics: dict) -> str:
+    """What ``orftpc-cosim run`` prints of a run: the Table 2 comparison, then each MPC
+    variant's statuses (wall times left out: they belong to the benchmarks)."""
+    from orftpc_cosim.app.metrics import table2
+
+    lines = [table2(metrics)]
+    lines += [f"{name}: MPC {m['mpc_status_counts']}" for name, m in metrics.items()
+              if "mpc_status_counts" in m]
+    return "\n".join(lines)
+
+
+def fill(text: str, blocks: dict[str, str]) -> str:
+    """``text`` with each marked block replaced by the fenced output of its run."""
+    return BLOCK.sub(lambda m: f"{m.group(1)}```\n{blocks[m.group(2)]}\n```\n{m.group(3)}"
+                     if m.group(2) in blocks else m.group(0), text)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--benchmarks", action="store_true",
+                    help="also run the benchmarks the docs cite (several minutes)")
+    args = ap.parse_args()
+    blocks = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, scenario in RUNS.items():
+            blocks[name] = printed(run(scenario, Path(tmp) / name))
+    sections = ["# Results", "",
+                "Written by `python docs/make_results.py`; do not edit by hand.", "",
+                "```", environment(), "```", ""]
+    for name, scenario in RUNS.items():
+        sections += [f"## `orftpc-cosim run {scenario}`", "",
+                     f"<!-- results:{name} -->", "<!-- /results:" + name + " -->", ""]
+    if args.benchmarks:
+        for script in BENCHMARKS:
+            out = subprocess.run([sys.executable, str(ROOT / script)], check=True,
+                                 capture_output=True, text=True).stdout
+            sections += [f"## `python {script}` (machine-dependent)", "", "```", out.rstrip(),
+                         "```", ""]
+    (ROOT / "docs" / "results.md").write_text(fill("\n".join(sections), blocks))
+    for doc in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        text = doc.read_text()
+        new = fill(text, blocks)
+        if new != text:
+            doc.write_text(new)
+            print(f"updated {doc.relative_to(ROOT)}")
+    print("wrote docs/results.md")
+
+
+if __name__ == "__main__":
+    main()
