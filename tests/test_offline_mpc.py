@@ -139,3 +139,20 @@ def test_offline_settings_problems_are_listed():
     assert any("offline_state" in p for p in problems)
     assert any("offline_ratio" in p for p in problems)
     assert any("'bogus'" in p for p in ORFTPCSettings(mpc="bogus").problems())
+
+
+def test_the_levels_do_not_move_with_the_rounding_of_their_data():
+    """Kothare's example designed twice on vertices perturbed by 1e-12 (relative, two draws):
+    every level's gain and bound agree to 1e-6 (a solver's point of the flat optimum moved by
+    1.6e-3 with the CPU in the paper scenario; the central-path selection does not)."""
+    def perturbed(seed):
+        rng = np.random.default_rng(seed)
+        return [tuple(M * (1 + 1e-12 * rng.standard_normal(M.shape)) for M in v) for v in VERTS]
+
+    a, b = (OfflineRobustMPC(perturbed(s), Q, R, 1.0, geometric_states(X1, 12, 0.7))
+            for s in (1, 2))
+    assert len(a.levels) == len(b.levels) == 12
+    for la, lb in zip(a.levels, b.levels):
+        np.testing.assert_allclose(la.F, lb.F, rtol=1e-6)
+        assert la.gamma == pytest.approx(lb.gamma, rel=1e-6)
+        assert la.margin > 0
