@@ -82,9 +82,12 @@ def main() -> None:
                                                                   [1.0, 1.0])
     Q, R = 115.0 * np.eye(4), np.array([[15.0]])
     verts = list(zip(m.A, m.B))
+    # each solver named explicitly: the scenario's own default is the ipm
     online = next(v for v in scn.variants if v.name == "dynamic_fault")
-    scn.variants.append(replace(online, name="dynamic_fault_ipm",
-                                settings=replace(online.settings, solver="ipm")))
+    scn.variants = [v for v in scn.variants if v.name != "dynamic_fault"]
+    scn.variants += [replace(online, name=f"dynamic_fault_{solver}",
+                             settings=replace(online.settings, solver=solver))
+                     for solver in ("clarabel", "ipm")]
     runs = run_scenario(scn, None, SCENARIO.parent, progress=False)
     xs = runs.traces["true_state"][STATES].to_numpy() / Sx
 
@@ -125,7 +128,7 @@ def main() -> None:
     print("\nclosed loop, dynamic-fault observer, road unknown (examples/paper.toml)")
     Qn, Rn = 115.0, 15.0
     wall = {}
-    for name in ("dynamic_fault", "dynamic_fault_ipm", "dynamic_fault_offline"):
+    for name in ("dynamic_fault_clarabel", "dynamic_fault_ipm", "dynamic_fault_offline"):
         tr = runs.traces[name]
         met = compute_metrics(tr, metric_columns(scn), scn.model_parameters.static_tire_load,
                               scn.zmax)
@@ -140,7 +143,7 @@ def main() -> None:
     print(f"controller wall time: online ipm / offline = "
           f"{wall['dynamic_fault_ipm'] / wall['dynamic_fault_offline']:.0f} (target <= 5), "
           f"online clarabel / online ipm = "
-          f"{wall['dynamic_fault'] / wall['dynamic_fault_ipm']:.2f}")
+          f"{wall['dynamic_fault_clarabel'] / wall['dynamic_fault_ipm']:.2f}")
 
 
 if __name__ == "__main__":
