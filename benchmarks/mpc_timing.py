@@ -1,6 +1,8 @@
 """Per-sample time and accuracy of the ORFTPC controller's robust MPC over the paper's
 scenario: the online MPC (method.md 5.2) solved by Clarabel (through cvxpy, and on the compiled
-data) and by the warm-started interior-point method (``solver="ipm"``), against the offline
+data) and by the warm-started interior-point method (``solver="ipm"``: stopped on the central
+path, the package's selection; "ipm gap-stop": stopped anywhere below the gap, the cost of
+that selection side by side), against the offline
 table (5.3, Wan & Kothare), and their closed-loop cost.
 
 1. Replays the true-state trajectory of the paper's scenario (one co-simulation) through each
@@ -34,7 +36,7 @@ warnings.filterwarnings("ignore", message="Solution may be inaccurate")
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "examples" / "paper.toml"
 STATES = [f"plant.x{i}" for i in range(1, 5)]
-MODES = ("clarabel cvxpy", "clarabel fast", "ipm", "offline")
+MODES = ("clarabel cvxpy", "clarabel fast", "ipm", "ipm gap-stop", "offline")
 
 
 def scenario(*names):
@@ -106,7 +108,8 @@ def main() -> None:
                 r = per_sample(mpc, xs, np.full(len(xs), np.nan))
             else:
                 mpc = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap, fast=mode != "clarabel cvxpy",
-                                solver="ipm" if mode == "ipm" else "clarabel")
+                                solver="ipm" if mode.startswith("ipm") else "clarabel",
+                                ipm_options=dict(center=0.0) if mode == "ipm gap-stop" else None)
                 r = per_sample(mpc, xs, ref)
             med[(lyap, mode)], p95[(lyap, mode)] = r["median"], r["p95"]
             err = ("" if mode == "offline"
@@ -115,13 +118,15 @@ def main() -> None:
                   f"{err}")
             counts = {k: v for k, v in r["counts"].items() if v}
             print(f"{'':<37}statuses {counts}" + (f", gains from {r['paths']}"
-                                                 if mode == "ipm" else ""))
+                                                 if mode.startswith("ipm") else ""))
     for lyap in ("parameter-dependent", "common"):
         print(f"{lyap}: median clarabel fast / ipm = "
               f"{med[(lyap, 'clarabel fast')] / med[(lyap, 'ipm')]:.2f} (p95 "
               f"{p95[(lyap, 'clarabel fast')] / p95[(lyap, 'ipm')]:.2f}), clarabel cvxpy / "
               f"clarabel fast = {med[(lyap, 'clarabel cvxpy')] / med[(lyap, 'clarabel fast')]:.2f}"
-              f", ipm / offline = {med[(lyap, 'ipm')] / med[(lyap, 'offline')]:.0f}")
+              f", ipm / offline = {med[(lyap, 'ipm')] / med[(lyap, 'offline')]:.0f}, "
+              f"ipm central / gap-stop = {med[(lyap, 'ipm')] / med[(lyap, 'ipm gap-stop')]:.2f}"
+              f" (p95 {p95[(lyap, 'ipm')] / p95[(lyap, 'ipm gap-stop')]:.2f})")
     print("targets (issue #11): parameter-dependent ipm median <= 3 ms, p95 < 10 ms; common "
           "median <= 1 ms")
 

@@ -22,33 +22,28 @@ def paper_run(tmp_path_factory):
 
 #: Relative tolerance of the regression: what another CPU must meet (issue: results that do
 #: not move with the machine). Measured between two OpenBLAS kernels of one machine
-#: (Haswell against Sandybridge): at most 1.2e-5 relative on every metric of these variants.
+#: (Haswell against Sandybridge, benchmarks/cpu_agreement.py): at most 1.6e-6 relative on
+#: every metric of every variant.
 REL_TOL = 1e-4
-#: Variants that another CPU moves by more, with the figure measured between the kernels:
-#: the single stroke sensor's loop sits at the actuator limit and one sample stalls on one
-#: kernel and falls back to Clarabel on the other (4.4e-2 on body-acceleration RMS).
-LOOSE = {"single_sensor_dynamic_fault": 0.1}
 #: Which start of the solver gave each gain (warm or cold) is the solver's path, not the
-#: result: the kernels differ by two samples there with the same metrics.
+#: result: the online selection is the central point, whichever start reached it.
 PATH_ONLY = ("mpc_solver_paths",)
 
 
 def test_every_variant_reproduces_the_stored_reference_run(paper_run):
     """The closed-loop regression: every metric of every variant of the paper scenario equals
     the stored run (tests/reference/paper_metrics.json) to ``REL_TOL`` relative (integers
-    exactly), with the exceptions above; the message lists every difference."""
+    exactly), the solver paths aside; the message lists every difference."""
     ref = json.loads(REFERENCE.read_text())["variants"]
     got = paper_run[1]
     differences = []
     assert sorted(got) == sorted(ref)
     for variant, metrics in ref.items():
-        loose = variant in LOOSE
         for key, want in metrics.items():
             have = got[variant].get(key)
-            if key in PATH_ONLY or (loose and not isinstance(want, float)):
+            if key in PATH_ONLY:
                 continue
-            same = (math.isclose(have, want, rel_tol=LOOSE.get(variant, REL_TOL),
-                                 abs_tol=1e-12)
+            same = (math.isclose(have, want, rel_tol=REL_TOL, abs_tol=1e-12)
                     if isinstance(want, float) and isinstance(have, float) else have == want)
             if not same:
                 differences.append(f"{variant}.{key}: reference {want!r}, now {have!r}")
@@ -131,8 +126,7 @@ def _numbers_agree(doc: str, fresh: str, rel: float) -> bool:
 def test_the_docs_print_what_the_paper_run_prints(paper_run, doc):
     """The block ``results:paper`` of the docs (written by docs/make_results.py) equals what
     this fresh run prints, number by number, to the precision shown, within the
-    regression's tolerances (``LOOSE`` for the variants another CPU moves more, whose status
-    counts are not compared)."""
+    regression's tolerance."""
     import importlib.util
 
     root = Path(__file__).parents[1]
@@ -147,10 +141,6 @@ def test_the_docs_print_what_the_paper_run_prints(paper_run, doc):
     fresh = printed(paper_run[1]).splitlines()
     assert len(shown) == len(fresh), f"{doc}: {len(shown)} lines, the run prints {len(fresh)}"
     for a, b in zip(shown, fresh):
-        variant = b.split(":")[0].split()[0] if b.strip() else ""
-        rel = LOOSE.get(variant, REL_TOL)
-        if variant in LOOSE and ": MPC" in b:
-            continue
         ta, tb = a.replace("{", " ").replace("}", " ").replace(",", " ").split(), \
             b.replace("{", " ").replace("}", " ").replace(",", " ").split()
         assert len(ta) == len(tb), f"{doc}: {a!r} against {b!r}"
@@ -160,4 +150,4 @@ def test_the_docs_print_what_the_paper_run_prints(paper_run, doc):
             except ValueError:
                 assert x == y, f"{doc}: {a!r} against {b!r}"
                 continue
-            assert _numbers_agree(x, y, rel), f"{doc}: {x} where the run prints {y}, in {b!r}"
+            assert _numbers_agree(x, y, REL_TOL), f"{doc}: {x} where the run prints {y}, in {b!r}"

@@ -54,11 +54,12 @@ def clarabel_solve(c, G, h, nonneg, sizes):
     return np.asarray(sol.x)
 
 
+@pytest.mark.parametrize("center", [0.0, 1e-6])
 @pytest.mark.parametrize("seed", range(5))
-def test_random_sdps_match_clarabel(seed):
+def test_random_sdps_match_clarabel(seed, center):
     c, G, h, nl, sizes = random_sdp(seed)
     ref = clarabel_solve(c, G, h, nl, sizes)
-    r = InteriorPoint(c, nl, sizes).solve(G, h, warm=False)
+    r = InteriorPoint(c, nl, sizes, center=center).solve(G, h, warm=False)
     assert r.status == "solved"
     assert c @ r.x == pytest.approx(c @ ref, rel=1e-6, abs=1e-8)
     # primal feasibility of the solution itself: every block's smallest eigenvalue
@@ -94,6 +95,32 @@ def test_an_lp_has_its_closed_form_optimum():
     r = InteriorPoint(c, 3, []).solve(G, h)
     assert r.status == "solved"
     np.testing.assert_allclose(r.x, [1.0, 0.0], atol=1e-6)
+
+
+def test_centring_selects_the_central_point_of_a_flat_optimum_from_any_start():
+    """min x1 s.t. x1 >= 1, -2 <= x2 <= 1: every x2 of [-2, 1] is optimal. The central point
+    of gap g = nu mu: s1 z1 = mu with z1 = 1, so x1 = 1 + mu; z2 = z3 and s2 = s3, so
+    x2 = -1/2; g = gap_rel x1 gives mu = gap_rel / (3 - gap_rel). Cold, and warm from the
+    solution of a problem whose face is elsewhere (x2 <= 7), the method stops there, to the
+    centrality asked; stopped by the gap alone it lands anywhere below that gap, a different
+    ``x1`` from each start."""
+    c = np.array([1.0, 0.0])
+    G = np.array([[-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+    h = np.array([-1.0, 1.0, 2.0])
+    mu = 1e-6 / (3 - 1e-6)
+    ipm = InteriorPoint(c, 3, [], center=1e-9)
+    cold = ipm.solve(G, h, warm=False)
+    ipm.solve(G, np.array([-1.0, 7.0, 2.0]), warm=False)
+    warm = ipm.solve(G, h, warm=True)
+    for r in (cold, warm):
+        assert r.status == "solved"
+        np.testing.assert_allclose(r.x, [1.0 + mu, -0.5], rtol=0, atol=1e-12)
+    gap_only = InteriorPoint(c, 3, [])
+    cold = gap_only.solve(G, h, warm=False)
+    gap_only.solve(G, np.array([-1.0, 7.0, 2.0]), warm=False)
+    warm = gap_only.solve(G, h, warm=True)
+    assert cold.status == warm.status == "solved"
+    assert abs(cold.x[0] - warm.x[0]) > 1e-8
 
 
 def test_an_infeasible_problem_is_infeasible():
@@ -178,6 +205,25 @@ def test_the_mpc_with_the_ipm_matches_it_run_to_a_tiny_gap(lyapunov):
         assert ref.status == "solved" and ref.gap <= 1e-10 * abs(c.c @ ref.x)
         assert sol.gamma == pytest.approx(s**2 * float(c.c @ ref.x), rel=1e-6)
     assert mpc.paths["ipm"] >= 35 and mpc.counts["optimal"] == 40
+
+
+def test_the_mpc_gain_is_a_function_of_the_state_not_of_the_solves_before():
+    """The online selection is the central point of gap ``gap_rel`` gamma (well-posed: the
+    optimum's face can leave ``F`` free): a trajectory solved forwards and one solved
+    backwards, on states perturbed by 1e-12 relative, warm-started from different points,
+    give every gain to 1e-6."""
+    verts = quarter_car_vertices()
+    Q, R = 115.0 * np.eye(4), np.array([[15.0]])
+    xs = trajectory(verts, 12)
+    forwards, backwards = (RobustMPC(verts, Q, R, 1.0, solver="ipm") for _ in range(2))
+    F = [forwards.solve(x) for x in xs]
+    rng = np.random.default_rng(0)
+    G = [backwards.solve(x * (1 + 1e-12 * rng.standard_normal(4))) for x in xs[::-1]][::-1]
+    for a, b in zip(F, G):
+        assert a.certified and b.certified
+        np.testing.assert_allclose(b.F, a.F, rtol=0, atol=1e-6 * np.abs(a.F).max())
+        assert b.gamma == pytest.approx(a.gamma, rel=1e-6)
+    assert forwards.paths["ipm"] >= 10 and backwards.paths["ipm"] >= 10
 
 
 @pytest.mark.parametrize("lyapunov, gamma", [("common", 9.7163e-3),

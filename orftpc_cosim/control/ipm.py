@@ -53,7 +53,15 @@ is nearly feasible and nearly optimal). Cold start: section 5.3's least-squares 
 
 Stopping: the primal residual below ``feas_tol`` (relative to ``max(1, |h|)``), the dual one
 below ``dual_tol`` (relative to ``max(1, |c|)``) and the duality gap ``s^T z`` below
-``max(gap_abs, gap_rel |c^T x|)``. Statuses: ``"solved"``; ``"infeasible"`` (a dual ray:
+``g = max(gap_abs, gap_rel |c^T x|)``; or, with ``center > 0``, the point *on* the central
+path at that gap: ``lambda_i^2 = mu_t`` for every eigenvalue of the scaled point, ``nu mu_t =
+g`` (``nu`` the cone's degree), to ``|lambda_i^2 / mu_t - 1| <= center``. Stopped by the gap
+alone, the iterate lies anywhere below it, where the path went: on an optimum's face (the
+MPC's gain can be free there) that point depends on the start and on rounding. The central
+point is unique (the barrier is strictly convex), the fixed point ``g(x(mu))`` a contraction
+of factor ``gap_rel``; the iteration aims at ``mu_t`` (``sigma mu >= mu_t``) and there takes
+the pure Newton step ``r_s = mu_t e - lambda o lambda``, which converges quadratically.
+Statuses: ``"solved"``; ``"infeasible"`` (a dual ray:
 ``h^T z < 0``, ``|G^T z| <= feas_tol (-h^T z)``); ``"stall"`` (a step below ``min_step``, a
 factorization that fails, or the iteration limit). A solved status says that the iterate
 meets these tolerances; whether it satisfies the LMIs is the caller's certificate.
@@ -145,6 +153,10 @@ class InteriorPoint:
         pivots, above which they are factored by QR of the scaled operator instead (about
         ten times slower): never by default, where the MPC's solves (gap 1e-6) converge
         with the modified Cholesky factor; a 1e-10 gap needs about 1e10.
+    center : float
+        With ``center > 0``, stop on the central path at the gap (module docstring), to this
+        relative centrality: a solution that neither the start nor rounding can move (the
+        MPC's online selection). ``0``: stop anywhere below the gap.
 
     Raises
     ------
@@ -157,7 +169,7 @@ class InteriorPoint:
     def __init__(self, c: np.ndarray, nonneg: int, psd, feas_tol: float = 1e-8,
                  dual_tol: float = 1e-6, gap_rel: float = 1e-6, gap_abs: float = 1e-12,
                  max_iter: int = 80, shift: float = 1e-2, min_step: float = 1e-8,
-                 max_cond: float = np.inf, _compile: bool = True):
+                 max_cond: float = np.inf, center: float = 0.0, _compile: bool = True):
         self.c = np.asarray(c, float)
         if self.c.ndim != 1 or not self.c.size:
             raise DimensionError(f"c must be a nonempty vector; got shape {self.c.shape}")
@@ -173,7 +185,7 @@ class InteriorPoint:
         self.feas_tol, self.dual_tol = feas_tol, dual_tol
         self.gap_rel, self.gap_abs = gap_rel, gap_abs
         self.max_iter, self.shift, self.min_step = max_iter, shift, min_step
-        self.max_cond = max_cond
+        self.max_cond, self.center = max_cond, center
         #: The last solution ``(x, s, z)`` when that solve ended solved, for a warm start.
         self.warm: tuple | None = None
         self._pattern: tuple | None = None
@@ -223,7 +235,8 @@ class InteriorPoint:
         st, Gs = self._sparsity(G)
         code, k, x, s, z, gap, res = iterate(
             self.c, G, h, nl, bn, st, Gs, x.copy(), s, z, self.feas_tol, self.dual_tol,
-            self.gap_rel, self.gap_abs, self.max_iter, self.min_step, self.max_cond)
+            self.gap_rel, self.gap_abs, self.max_iter, self.min_step, self.max_cond,
+            self.center)
         status = IPM_STATUSES[code]
         self.warm = (x, s, z) if status == "solved" else None
         return IPMResult(x, status, int(k), float(gap), float(res))

@@ -753,7 +753,7 @@ def _direction(Kl, Kc, st, L, sc, Gs, rx, bz, q, d, Ri, nl, bn, br, bm):
 
 @jit
 def iterate(c, G, h, nl, bn, st, Gs, x, s, z, feas_tol, dual_tol, gap_rel, gap_abs, max_iter,
-             min_step, max_cond):
+             min_step, max_cond, center):
     """The predictor-corrector iteration of the module docstring from ``(x, s, z)``, ``s``
     and ``z`` inside the cone: ``(code, iterations, x, s, z, gap, residual)``, the code an
     index of :data:`~orftpc_cosim.control.ipm.IPM_STATUSES`, the point the best iterate when
@@ -769,7 +769,7 @@ def iterate(c, G, h, nl, bn, st, Gs, x, s, z, feas_tol, dual_tol, gap_rel, gap_a
         ``G``'s structure (:func:`structure`) and rows (:func:`csr`).
     x, s, z
         The starting point.
-    feas_tol, dual_tol, gap_rel, gap_abs, max_iter, min_step, max_cond
+    feas_tol, dual_tol, gap_rel, gap_abs, max_iter, min_step, max_cond, center
         As :class:`~orftpc_cosim.control.ipm.InteriorPoint`.
     """
     m, nv = G.shape
@@ -793,8 +793,17 @@ def iterate(c, G, h, nl, bn, st, Gs, x, s, z, feas_tol, dual_tol, gap_rel, gap_a
         pres = np.sqrt(rz @ rz) / nh
         dres = np.sqrt(rx @ rx) / nc
         res = max(pres, dres)
-        merit = max(pres / feas_tol, dres / dual_tol,
-                    gap / max(gap_abs, gap_rel * abs(c @ x)))
+        # the central point's gap nu mu_t = max(gap_abs, gap_rel |c^T x|)
+        mu_t = max(gap_abs, gap_rel * abs(c @ x)) / nu
+        if center > 0.0:
+            cen = 0.0
+            for i in range(nl):
+                cen = max(cen, abs(s[i] * z[i] / mu_t - 1.0))
+            for i in range(nlam):
+                cen = max(cen, abs(lam[i] * lam[i] / mu_t - 1.0))
+            merit = max(pres / feas_tol, dres / dual_tol, cen / center)
+        else:
+            merit = max(pres / feas_tol, dres / dual_tol, gap / (nu * mu_t))
         if merit <= 1.0:
             return 0, k, x, s, z, gap, res
         if merit < best_merit:
@@ -833,8 +842,13 @@ def iterate(c, G, h, nl, bn, st, Gs, x, s, z, feas_tol, dual_tol, gap_rel, gap_a
         # (with ds_a + dz_a = -lambda: (1 - a) lambda.lambda + a^2 ds_a.dz_a)
         ll = laml @ laml + lam @ lam
         sigma = min(1.0, max(0.0, 1.0 - alpha + alpha * alpha * (dsa @ dza) / ll)) ** 3
-        # corrector: r_s = -lambda o lambda - ds_a o dz_a + sigma mu e, ds + dz = lambda \ r_s
-        q[:nl] = (-laml * laml - dsa[:nl] * dza[:nl] + sigma * mu) / laml
+        # corrector: r_s = -lambda o lambda - ds_a o dz_a + sigma mu e, ds + dz = lambda \ r_s;
+        # centring (center > 0) never aims below the central point's mu_t, and at it takes
+        # the pure Newton step to it, r_s = mu_t e - lambda o lambda
+        so = 1.0
+        if center > 0.0 and sigma * mu <= mu_t:
+            sigma, so = mu_t / mu, 0.0
+        q[:nl] = (-laml * laml - so * dsa[:nl] * dza[:nl] + sigma * mu) / laml
         for b in range(bn.size):
             n, r0 = bn[b], br[b]
             la = lam[bl[b]:bl[b] + n]
@@ -843,7 +857,7 @@ def iterate(c, G, h, nl, bn, st, Gs, x, s, z, feas_tol, dual_tol, gap_rel, gap_a
             Q = np.empty((n, n))
             for i in range(n):
                 for j in range(n):
-                    rs = -0.5 * (P[i, j] + P[j, i])
+                    rs = -0.5 * so * (P[i, j] + P[j, i])
                     if i == j:
                         rs += sigma * mu - la[i] * la[i]
                     Q[i, j] = 2.0 * rs / (la[i] + la[j])

@@ -47,6 +47,10 @@ from orftpc_cosim.sdp import SymmetricVariable, solve_well_posed
 
 #: Relative suboptimality of a design solve's selected point (:meth:`RobustMPC.design`).
 DESIGN_DELTA = 1e-5
+#: Centrality at which the online ipm stops: the point on the central path whose gap is
+#: ``gap_rel`` of gamma, to this relative accuracy (a unique point, where the optimum's face
+#: leaves the gain free; :class:`~orftpc_cosim.control.ipm.InteriorPoint`'s ``center``).
+CENTRALITY = 1e-6
 
 
 @dataclass
@@ -199,7 +203,8 @@ class _Program:
             if c.dims.zero or c.dims.soc or c.dims.exp or c.dims.p3d:
                 raise SettingError("solver 'ipm' handles nonnegative and PSD cones only; "
                                    f"this problem has {c.dims}")
-            self.ipm = InteriorPoint(c.c, c.dims.nonneg, c.dims.psd, **mpc.ipm_options)
+            self.ipm = InteriorPoint(c.c, c.dims.nonneg, c.dims.psd,
+                                     **{"center": CENTRALITY, **mpc.ipm_options})
 
     def zhat(self, x: np.ndarray | None = None) -> np.ndarray:
         """``Zhat`` of a solution vector (cvxpy's values when ``x`` is ``None``)."""
