@@ -22,7 +22,7 @@ def paper_run(tmp_path_factory):
 
 #: Relative tolerance of the regression: what another CPU must meet (issue: results that do
 #: not move with the machine). Measured between two OpenBLAS kernels of one machine
-#: (Haswell against Sandybridge, benchmarks/cpu_agreement.py): at most 1.6e-6 relative on
+#: (Haswell against Sandybridge, benchmarks/cpu_agreement.py): at most 8.8e-12 relative on
 #: every metric of every variant.
 REL_TOL = 1e-4
 #: Which start of the solver gave each gain (warm or cold) is the solver's path, not the

@@ -61,24 +61,25 @@ def _model(scale=1.0, rng=None):
 
 def test_the_dynamic_fault_observer_does_not_move_with_the_rounding_of_its_data():
     """The paper scenario's dynamic-fault design, solved on data perturbed by 1e-12
-    (relative, two draws): gains and gamma agree to 1e-6, every block holds with a margin,
+    (relative, two draws): gains and gamma agree to 1e-8, every block holds with a margin,
     and gamma lies within 1 / (1 - delta) of Clarabel's own least gamma, solved
     independently."""
     w = ObserverWeights(fault_increment=[10.0, 0.001], noise=0.1)
     a = design_observer(_model(rng=np.random.default_rng(1)), "dynamic-fault", w)
     b = design_observer(_model(rng=np.random.default_rng(2)), "dynamic-fault", w)
     for La, Lb in zip(a.L, b.L):
-        np.testing.assert_allclose(La, Lb, rtol=0, atol=1e-6 * np.max(np.abs(La)))
-    assert a.gamma == pytest.approx(b.gamma, rel=1e-6)
+        np.testing.assert_allclose(La, Lb, rtol=0, atol=1e-8 * np.max(np.abs(La)))
+    assert a.gamma == pytest.approx(b.gamma, rel=1e-8)
     assert a.status == "optimal" and a.margin > 0
-    assert a.gamma_lower <= a.gamma <= a.gamma_lower / (1 - 1e-3) * (1 + 1e-9)
+    delta = design.OBSERVER_DELTA
+    assert a.gamma_lower <= a.gamma <= a.gamma_lower / (1 - delta) * (1 + 1e-9)
     # Clarabel's least gamma in method.md's form (mu = gamma^2), solved independently and
     # accurate to about 2e-4 here ("inaccurate"): the selection is within delta of it
     m = _model()
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(design, "solve_well_posed", None)  # the method.md form never calls it
         ref = _reference_gamma(m, w)
-    assert ref * (1 - 2e-4) <= a.gamma <= ref / (1 - 1e-3) * (1 + 2e-4)
+    assert ref * (1 - 2e-4) <= a.gamma <= ref / (1 - delta) * (1 + 2e-4)
 
 
 def _reference_gamma(m, w):

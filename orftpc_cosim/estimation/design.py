@@ -31,7 +31,7 @@ the gain certified. ``lambda < 1`` bounds the decay rate (``lambda = 1``: none).
 The least ``gamma`` has a flat optimum: its minimizers ``(P_r, G, H_r)`` form a face, and the
 gains of the point a solver returns moved by up to 15% per entry with the CPU. The design is
 made well-posed by :func:`~orftpc_cosim.sdp.solve_well_posed`: the point of the central path
-whose gap is ``delta = 1e-3`` of its ``gamma`` is selected,
+whose gap is ``delta = OBSERVER_DELTA = 1e-2`` of its ``gamma`` is selected,
 
 .. math::
 
@@ -40,13 +40,18 @@ whose gap is ``delta = 1e-3`` of its ``gamma`` is selected,
 
 unique (the barrier is strictly convex on the row space of the blocks' map, its null space
 fixed at zero) and interior (every block holds with a margin), so rounding moves the gains
-by about as much as it moves the data.
+by about as much as it moves the data. ``gamma`` is within ``1 / (1 - delta)`` (1%) of the
+least. Why 1e-2: the nearer the point lies to the optimum's face, the worse its barrier
+Hessian is conditioned; measured between two OpenBLAS kernels on the paper scenario, the
+gains moved by 1.7e-6 (1.3e-4 in the smallest entry) at ``delta = 1e-3`` and by 5e-11
+(8e-10) at 1e-2, for a ``gamma`` 0.07% higher.
 
 The descriptor observer (method.md 4.2) is the exception: its open loop is marginal
-(eigenvalues 0.997) and its LMI has a direction no block sees (a skew part of ``G``), and
-neither Clarabel (in the linear form) nor the selection's Newton steps solve it; it keeps
-method.md's form and one Clarabel solve, whose status (``"optimal_inaccurate"`` in the paper
-scenario) is recorded in :attr:`ObserverDesign.status`, not left to a warning.
+(eigenvalues 0.997) and its barrier is unbounded below (along a direction of ``(P, G, H)``
+the blocks do not bound, ``log det`` grows without end), so the central path has no point to
+select; bounded by ``P, G + G' <= 1e3 I``, data perturbed by 1e-12 still move its gains by
+1e-3: its gain is weakly determined by this LMI. It keeps method.md's form and one Clarabel
+solve, whose status is recorded in :attr:`ObserverDesign.status`, not left to a warning.
 
 Strict inequalities are imposed with a margin: ``P_r >= eps I`` and each block ``<= -eps I``.
 After solving, the certificate is re-checked with the numerical values (largest eigenvalue of
@@ -68,6 +73,8 @@ from orftpc_cosim.estimation.dynamic_fault import dynamic_fault_matrices
 from orftpc_cosim.model.lpv import LPVModel, as_matrix
 from orftpc_cosim.sdp import SymmetricVariable, solve_well_posed
 
+#: Relative gap of the observers' selected point (module docstring: why 1e-2).
+OBSERVER_DELTA = 1e-2
 
 @dataclass
 class ObserverDesign:
@@ -118,7 +125,7 @@ def _blocks(A, B, C, Dv, Cz, lam, P, G, H, gamma, r, j, lib, squared=False):
 
 def observer_gains(A: Sequence, C, B: Sequence, Cz, Dv=None, decay: float = 1.0,
                    eps: float = 1e-5, name: str = "observer", hint: str = "",
-                   delta: float | None = 1e-3) -> ObserverDesign:
+                   delta: float | None = OBSERVER_DELTA) -> ObserverDesign:
     """Polytopic observer gains by the bounded-real LMI of the module docstring.
 
     Parameters
