@@ -111,3 +111,23 @@ def test_iso8608_psd_matches_the_class_in_its_band():
     assert 0.6 < np.median(ratio) < 1.5
     with pytest.raises(ValueError, match="class 'Z'"):
         ISO8608("Z")
+
+
+def test_a_design_is_made_once_per_process_and_copied_for_each_use():
+    """A campaign's points share their controller's design: equal inputs build once, each
+    caller gets its own copy; other inputs build again."""
+    from orftpc_cosim.blocks.controller import designed
+
+    calls = []
+
+    def build(a, scale=1.0):
+        calls.append(a)
+        return {"gain": np.asarray(a) * scale}
+
+    first = designed(build, np.array([1.0, 2.0]), scale=2.0)
+    again = designed(build, np.array([1.0, 2.0]), scale=2.0)
+    other = designed(build, np.array([1.0, 2.5]), scale=2.0)
+    assert len(calls) == 2
+    np.testing.assert_array_equal(first["gain"], again["gain"])
+    assert first is not again and first["gain"] is not again["gain"]
+    assert other["gain"][1] == 5.0

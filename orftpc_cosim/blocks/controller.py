@@ -7,6 +7,10 @@ sample); between samples the outputs are held (zero-order hold).
 
 from __future__ import annotations
 
+import copy
+import hashlib
+import pickle
+
 import numpy as np
 
 from master.component import Port, PythonSlave
@@ -17,6 +21,29 @@ from orftpc_cosim.errors import ScenarioError
 from orftpc_cosim.estimation.descriptor import DescriptorObserver
 from orftpc_cosim.estimation.dynamic_fault import DynamicFaultObserver
 from orftpc_cosim.model.lpv import LPVModel
+
+#: Designs already made in this process, by the digest of their inputs (a campaign's points
+#: share most of them: a fault or a road axis does not change the controller).
+_DESIGNS: dict[str, object] = {}
+
+
+def designed(build, *args, **kwargs):
+    """``build(*args, **kwargs)``, a pure design (observer gains, an offline table), made once
+    per process for equal inputs (by the SHA-256 of their pickle) and copied for each use, so
+    that no caller sees another's state.
+
+    Parameters
+    ----------
+    build : callable
+        The design; its arguments follow.
+    """
+    key = hashlib.sha256(pickle.dumps((build.__module__, build.__qualname__, args, kwargs)))
+    key = key.hexdigest()
+    if key not in _DESIGNS:
+        if len(_DESIGNS) >= 64:
+            _DESIGNS.pop(next(iter(_DESIGNS)))
+        _DESIGNS[key] = build(*args, **kwargs)
+    return copy.deepcopy(_DESIGNS[key])
 
 
 class Passive(PythonSlave):
@@ -145,8 +172,8 @@ class ORFTPCController(PythonSlave):
         self.design = None
         self.observer = None
         if not self.true_state:
-            self.design = design_observer(self.model, settings.observer,
-                                          settings.observer_weights())
+            self.design = designed(design_observer, self.model, settings.observer,
+                                   settings.observer_weights())
             cls = DescriptorObserver if settings.observer == "descriptor" else DynamicFaultObserver
             self.observer = cls(self.model, self.design.L, preview=settings.preview)
         n = self.model
@@ -157,7 +184,8 @@ class ORFTPCController(PythonSlave):
                      slack_weight=settings.slack_weight) if outputs else {}
         if settings.mpc == "offline":
             x1 = np.linalg.solve(n.Sx, np.asarray(settings.offline_state, float))
-            self.mpc = OfflineRobustMPC(
+            self.mpc = designed(
+                OfflineRobustMPC,
                 *args, geometric_states(x1, settings.offline_levels, settings.offline_ratio),
                 lyapunov=settings.lyapunov, disturbance_weight=settings.disturbance_weight,
                 **extra)
