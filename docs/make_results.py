@@ -2,9 +2,10 @@
 
     python docs/make_results.py [--benchmarks]
 
-Runs each scenario of :data:`RUNS` with ``orftpc-cosim run`` and writes ``docs/results.md``
-(the package versions and the CPU it ran on, then each run's Table 2 comparison and MPC
-statuses), and rewrites every block of README.md and ``docs/`` marked
+Runs each scenario of :data:`RUNS` with ``orftpc-cosim run`` and each command of
+:data:`COMMANDS` (a campaign and its report, a script), and writes ``docs/results.md`` (the
+package versions and the CPU it ran on, then each run's Table 2 comparison and MPC statuses,
+each command's output), and rewrites every block of README.md and ``docs/`` marked
 ``<!-- results:NAME -->`` ... ``<!-- /results:NAME -->`` with what that run printed.
 ``--benchmarks`` adds the output of the benchmarks the docs cite (machine-dependent: wall
 times; ``cpu_agreement.py`` compares two OpenBLAS kernels of this machine).
@@ -19,6 +20,7 @@ import importlib.metadata
 import json
 import platform
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -26,8 +28,25 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Name -> scenario: the runs whose tables the docs quote.
-RUNS = {"paper": "examples/paper.toml", "small_bump": "examples/paper_small_bump.toml"}
-BENCHMARKS = ("benchmarks/cpu_agreement.py", "benchmarks/mpc_timing.py")
+RUNS = {"paper": "examples/paper.toml", "small_bump": "examples/paper_small_bump.toml",
+        "paper_stroke": "examples/paper_stroke.toml",
+        "offline_states": "examples/offline_states.toml",
+        "equal_weights": "examples/equal_weights.toml",
+        "linear_plant": "examples/linear_plant.toml"}
+#: Run -> the figures of it the docs show (copied to ``docs/figures/``).
+FIGURES = {"paper": ("passive_vs_active.png",)}
+#: Name -> the commands whose last one prints what the docs quote (``{tmp}``: a scratch
+#: folder; ``orftpc-cosim`` and ``python`` run in this interpreter).
+COMMANDS = {
+    "stroke_bound": [["python", "examples/stroke_bound.py", "examples/paper.toml"]],
+    "robustness": [["orftpc-cosim", "campaign", "examples/robustness.toml", "--out",
+                    "{tmp}/robustness", "--quiet", "--no-figures"],
+                   ["orftpc-cosim", "campaign-report", "{tmp}/robustness", "--no-figures"]],
+}
+BENCHMARKS = ("benchmarks/cpu_agreement.py", "benchmarks/mpc_timing.py",
+              "benchmarks/master_vs_fmpy.py", "benchmarks/trace_memory.py",
+              "benchmarks/campaign_scaling.py", "benchmarks/exported_start.py",
+              "benchmarks/ipm_kernels.py")
 PACKAGES = ("numpy", "scipy", "cvxpy", "clarabel", "numba", "fmpy", "pandas")
 BLOCK = re.compile(r"(<!-- results:(\w+) -->\n).*?(<!-- /results:\2 -->)", re.S)
 
@@ -44,12 +63,25 @@ def environment() -> str:
     return f"Python {platform.python_version()}; {versions}\nCPU: {cpu}"
 
 
-def run(scenario: str, out: Path) -> dict:
-    """``orftpc-cosim run`` of ``scenario``: its metrics by variant."""
+def run(scenario: str, out: Path, figures: tuple[str, ...] = ()) -> dict:
+    """``orftpc-cosim run`` of ``scenario``: its metrics by variant; the ``figures`` it draws
+    are copied to ``docs/figures/``."""
     subprocess.run([sys.executable, "-m", "orftpc_cosim.app.cli", "run", str(ROOT / scenario),
-                    "--out", str(out), "--quiet", "--no-figures"], check=True,
-                   stdout=subprocess.DEVNULL)
+                    "--out", str(out), "--quiet"] + ([] if figures else ["--no-figures"]),
+                   check=True, stdout=subprocess.DEVNULL)
+    for name in figures:
+        (ROOT / "docs" / "figures").mkdir(exist_ok=True)
+        shutil.copyfile(out / name, ROOT / "docs" / "figures" / name)
     return json.loads((out / "metrics.json").read_text())["variants"]
+
+
+def command(argv: list[str], tmp: str) -> str:
+    """Run one documented command from the repository's root; its standard output."""
+    exe = {"python": [sys.executable], "orftpc-cosim": [sys.executable, "-m",
+                                                        "orftpc_cosim.app.cli"]}
+    args = exe[argv[0]] + [a.replace("{tmp}", tmp) for a in argv[1:]]
+    return subprocess.run(args, check=True, capture_output=True, text=True,
+                          cwd=ROOT).stdout.rstrip()
 
 
 def printed(metrics: dict) -> str:
@@ -77,12 +109,21 @@ def main() -> None:
     blocks = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, scenario in RUNS.items():
-            blocks[name] = printed(run(scenario, Path(tmp) / name))
+            blocks[name] = printed(run(scenario, Path(tmp) / name, FIGURES.get(name, ())))
+            print(f"ran {scenario}")
+        for name, argvs in COMMANDS.items():
+            for argv in argvs:
+                blocks[name] = command(argv, tmp)
+            print(f"ran {' '.join(argvs[-1])}")
     sections = ["# Results", "",
                 "Written by `python docs/make_results.py`; do not edit by hand.", "",
                 "```", environment(), "```", ""]
     for name, scenario in RUNS.items():
         sections += [f"## `orftpc-cosim run {scenario}`", "",
+                     f"<!-- results:{name} -->", "<!-- /results:" + name + " -->", ""]
+    for name, argvs in COMMANDS.items():
+        shown = "; ".join(" ".join(a).replace("{tmp}", "DIR") for a in argvs)
+        sections += [f"## `{shown}`", "",
                      f"<!-- results:{name} -->", "<!-- /results:" + name + " -->", ""]
     if args.benchmarks:
         for script in BENCHMARKS:

@@ -248,9 +248,9 @@ def test_a_step_of_several_samples_samples_inside_it(exports, tmp_path):
 
 
 def test_the_readme_example_steps_the_fmus_by_hand(exports, tmp_path, monkeypatch):
-    """The README's FMPy example, run as printed, in a folder holding the export as fmus/."""
-    readme = (ROOT / "README.md").read_text()
-    section = readme[readme.index("## Use the controller in your toolchain"):]
+    """The FMPy example of docs/export.md, run as printed, in a folder holding the export as
+    fmus/: it prints what the doc says, and leaves no extracted FMU in the temp folder."""
+    section = (ROOT / "docs" / "export.md").read_text()
     code = section[section.index("```python") + len("```python"):]
     code = code[:code.index("```")]
     printed = section[section.index("prints `u = ") + len("prints `"):]
@@ -258,9 +258,13 @@ def test_the_readme_example_steps_the_fmus_by_hand(exports, tmp_path, monkeypatc
     # the example uses the whole-scenario offline export (4 s; it runs only 3 s of it)
     (tmp_path / "fmus").symlink_to(exports["dynamic_fault_offline", 2])
     monkeypatch.chdir(tmp_path)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "TMPDIR": str(temp)})
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == printed
+    assert not list(temp.iterdir())
 
 
 def test_another_plant_keeps_its_own_name_and_parameters(tmp_path):
@@ -323,8 +327,7 @@ fmu = sys.argv[1]
 inst = instantiate_fmu(extract(fmu), read_model_description(fmu))
 print(next(iter(sys.modules["orftpc_cosim"].__path__)))
 inst.terminate()
-inst.freeInstance()
-"""
+"""  # no freeInstance: pythonfmu's unload can abort the process (PythonFMU issue 228)
 
 
 def test_an_exported_controller_imports_its_sources_from_one_folder_per_machine(exports,
