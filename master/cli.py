@@ -34,7 +34,7 @@ def _run(args: argparse.Namespace) -> int:
             system, settings = load_system(args.system, fmu_log=args.fmu_log)
             settings = replace(settings, **overrides)
         settings = replace(settings, feedthrough=not args.no_feedthrough)
-        with claimed(args.out, ["trace.csv", "trace.parquet", "trace.meta.json"],
+        with claimed(args.out, ["trace.csv", "trace.parquet", "trace.meta.json", "trace.mat"],
                      args.overwrite) as out:
             result = run(system, settings, out_csv=out / "trace.csv", parquet=True)
     print(f"{result.rows} rows, {settings.algorithm}, order {result.order}, "
@@ -47,7 +47,7 @@ def _run(args: argparse.Namespace) -> int:
 def _export(args: argparse.Namespace) -> int:
     from master.ssp import export_ssp
 
-    print(f"SSP: {export_ssp(args.system, args.ssp)}")
+    print(f"SSP: {export_ssp(args.system, args.ssp, overwrite=args.overwrite)}")
     return 0
 
 
@@ -67,6 +67,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _convert(args: argparse.Namespace) -> int:
+    from master.outdir import replaced
     from master.results import read_result, strip_prefix, write_mat
 
     df = read_result(args.trace)
@@ -75,15 +76,16 @@ def _convert(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path(args.trace).with_suffix(f".{args.to}")
     if out.resolve() == Path(args.trace).resolve():
         raise ValueError(f"--out {str(out)!r} is the input trace; name another file")
-    if args.to == "mat":
-        write_mat(df, out)
-    else:
-        from master.trace import TraceWriter
+    with replaced(out, args.overwrite, "--out") as staged:
+        if args.to == "mat":
+            write_mat(df, staged)
+        else:
+            from master.trace import TraceWriter
 
-        w = TraceWriter(list(df.columns[1:]), out)
-        for row in df.itertuples(index=False):
-            w.append(row[0], list(row[1:]))
-        w.close()
+            w = TraceWriter(list(df.columns[1:]), staged)
+            for row in df.itertuples(index=False):
+                w.append(row[0], list(row[1:]))
+            w.close()
     print(f"{args.to}: {out} ({len(df.columns) - 1} signals, {len(df)} rows)")
     return 0
 
@@ -119,6 +121,8 @@ def main(argv: list[str] | None = None) -> int:
                                    "experiment as an SSP 1.0 archive.")
     e.add_argument("system", help="system TOML file (FMU components only)")
     e.add_argument("--ssp", required=True, metavar="FILE", help="the .ssp to write")
+    e.add_argument("--overwrite", action="store_true",
+                   help="replace an existing FILE (never one of the export's inputs)")
     e.set_defaults(func=_export)
     c = sub.add_parser("compare", help="compare two traces (cross-check band method)",
                        description="Compare CANDIDATE against REFERENCE signal by signal; exit "
@@ -142,6 +146,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="keep only COMP's signals, named without 'COMP.'")
     v.add_argument("--out", metavar="FILE", help="output file (default: TRACE with the new "
                                                  "suffix)")
+    v.add_argument("--overwrite", action="store_true", help="replace an existing FILE")
     v.set_defaults(func=_convert)
     args = parser.parse_args(argv)
     return run_guarded("cosim", lambda: args.func(args), (MasterError, OSError, ValueError),

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from fmpy.util import validate_signal
 
+from master.errors import ConfigurationError
 from master.results import read_result
 
 
@@ -85,10 +86,28 @@ def compare_traces(reference: str | os.PathLike, candidate: str | os.PathLike,
     ranges are reported in the result, not raised. Non-numeric signals (strings, binaries)
     must be equal sample by sample. With ``plot_dir``, each failing signal is drawn there:
     the reference band and the candidate.
+
+    Raises
+    ------
+    ConfigurationError
+        If a file does not exist, or ``mapping`` names a signal that the reference (its key)
+        or the candidate (its value) does not have.
     """
+    for role, path in (("reference", reference), ("candidate", candidate)):
+        if not Path(path).is_file():
+            raise ConfigurationError(f"{role} {str(path)!r} does not exist; expected a trace "
+                                     "(CSV, Parquet) or a .mat result")
     ref, cand = read_result(reference), read_result(candidate)
     report = Report()
     mapping = dict(mapping or {})
+    absent = [n for n in mapping if n not in ref.columns[1:]]
+    if absent:
+        raise ConfigurationError([f"--map {n}=...: {n!r} is not a signal of the reference "
+                                  f"{str(reference)!r}" for n in absent])
+    absent = [f"{n}={c}" for n, c in mapping.items() if c not in cand.columns[1:]]
+    if absent:
+        raise ConfigurationError([f"--map {m}: {m.split('=', 1)[1]!r} is not a signal of the "
+                                  f"candidate {str(candidate)!r}" for m in absent])
     names = variables or [c for c in ref.columns[1:]]
     tr, tc = ref["time"].to_numpy(float), cand["time"].to_numpy(float)
     if tc[-1] < tr[0] or tc[0] > tr[-1]:

@@ -336,7 +336,7 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
     try:
         with deferred():
             ended = loop()
-    except MasterError as e:
+    except (MasterError, InterruptError) as e:
         failure = e
     except BaseException as e:  # a component's own bug (SystemExit too): name it and the time
         who = timed.current

@@ -43,8 +43,11 @@ class StepError(MasterError, RuntimeError):
         self.time = time
 
 
-class InterruptError(MasterError):
+class InterruptError(BaseException):
     """A run or a command was stopped by SIGINT or SIGTERM.
+
+    Like :class:`KeyboardInterrupt` it is not an :class:`Exception`: a library's ``except
+    Exception`` (cvxpy's solver imports, a variant's design) neither swallows nor rewraps it.
 
     Attributes
     ----------

@@ -4,7 +4,8 @@
 kernel when the process ends, however it ends) holding the holder's pid and command. A folder
 that holds a previous run is refused unless ``overwrite``; then the previous run's files are
 removed before the new run writes anything, so a reader never sees a mix. Only the files the
-command writes are removed: a folder with any other file in it is refused.
+command writes are removed: a folder with any other file in it is refused. A folder the
+command created and left empty (it failed or was interrupted before writing) is removed.
 """
 
 from __future__ import annotations
@@ -43,9 +44,13 @@ def claimed(out: str | os.PathLike, outputs: list[str], overwrite: bool = False,
     if path.exists() and not path.is_dir():
         raise ConfigurationError(f"{option} {str(path)!r} is an existing file; expected a "
                                  "folder")
+    created = not path.exists()
+    if (path / LOCK).is_symlink():
+        raise ConfigurationError(f"{option} {str(path)!r} holds a symbolic link {LOCK}; "
+                                 "expected a folder of runs (the lock is never a link)")
     try:
         path.mkdir(parents=True, exist_ok=True)
-        fd = os.open(path / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+        fd = os.open(path / LOCK, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
     except OSError as e:
         raise ConfigurationError(f"{option} {str(path)!r} cannot be written: "
                                  f"{e.strerror}") from None
@@ -81,6 +86,43 @@ def claimed(out: str | os.PathLike, outputs: list[str], overwrite: bool = False,
         if acquired:  # only the holder removes the lock file
             try:
                 (path / LOCK).unlink()
+                if created and not any(path.iterdir()):  # a run that wrote nothing
+                    path.rmdir()
             except OSError:
                 pass
         os.close(fd)
+
+
+@contextmanager
+def replaced(target: str | os.PathLike, overwrite: bool = False, option: str = "--out",
+             inputs: tuple = ()) -> Iterator[Path]:
+    """A temporary name beside ``target`` to write a file to, renamed onto ``target`` when the
+    block ends without an error (a reader never sees half a file; on a failure the target is
+    unchanged and the temporary file removed).
+
+    Raises
+    ------
+    ConfigurationError
+        If ``target`` is one of ``inputs`` (whatever ``overwrite`` says), a symbolic link
+        (never followed), a folder, or an existing file without ``overwrite``.
+    """
+    path = Path(target)
+    if any(path.resolve() == Path(i).resolve() for i in inputs):
+        raise ConfigurationError(f"{option} {str(path)!r} is an input of this export; name "
+                                 "another file")
+    if path.is_symlink():
+        raise ConfigurationError(f"{option} {str(path)!r} is a symbolic link; expected a file "
+                                 "to write (links are never followed)")
+    if path.is_dir():
+        raise ConfigurationError(f"{option} {str(path)!r} is a folder; expected a file")
+    if path.exists() and not overwrite:
+        raise ConfigurationError(f"{option} {str(path)!r} exists; pass --overwrite to replace "
+                                 "it")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    staged = path.with_name(f".{path.stem}.part-{os.getpid()}{path.suffix}")
+    try:
+        yield staged
+        os.replace(staged, path)
+    finally:
+        staged.unlink(missing_ok=True)
+

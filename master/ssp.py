@@ -16,7 +16,6 @@ An SSD from another tool without it needs the step from the caller (``cosim run 
 
 from __future__ import annotations
 
-import shutil
 import tempfile
 import tomllib
 import xml.etree.ElementTree as ET
@@ -32,6 +31,7 @@ from fmpy.ssp.ssd import read_ssd
 from master.cosim import Settings
 from master.errors import ConfigurationError
 from master.fmu import load_fmu
+from master.outdir import replaced
 from master.system import System
 
 NS = {
@@ -279,15 +279,18 @@ def load_ssp(path: str | Path, extract_to: str | Path, fmu_log: bool = False,
     return system, settings
 
 
-def export_ssp(system_file: str | Path, out: str | Path) -> Path:
+def export_ssp(system_file: str | Path, out: str | Path, overwrite: bool = False) -> Path:
     """Write the system file's FMUs, connections, start values and experiment as an SSP 1.0
-    archive (``SystemStructure.ssd`` + ``resources/*.fmu``) that other SSP tools can load.
+    archive (``SystemStructure.ssd`` + ``resources/*.fmu``) that other SSP tools can load;
+    written beside ``out`` and renamed onto it when complete.
 
     Raises
     ------
     ConfigurationError
         For a component that is not an FMU (a Python slave or a CSV input has no SSP form),
-        a missing FMU or a connection that names no component.
+        a missing FMU or a connection that names no component; for ``out`` naming one of the
+        export's inputs (the system file, an FMU) or a symbolic link, or an existing file
+        without ``overwrite``.
     """
     system_file, out = Path(system_file), Path(out)
     try:
@@ -363,14 +366,13 @@ def export_ssp(system_file: str | Path, out: str | Path) -> Path:
     if exp.get("record"):
         attrs["record"] = " ".join(exp["record"])
     ET.SubElement(ann, q("cosim", "Experiment"), attrs)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp:
+    inputs = (system_file, *sources)
+    with tempfile.TemporaryDirectory() as tmp, \
+            replaced(out, overwrite, "--ssp", inputs) as staged:
         ssd = Path(tmp) / "SystemStructure.ssd"
         ET.ElementTree(root).write(ssd, xml_declaration=True, encoding="UTF-8")
-        staged = Path(tmp) / out.name
         with zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.write(ssd, "SystemStructure.ssd")
             for fmu, src in sources.items():
                 zf.write(fmu, src)
-        shutil.move(staged, out)
     return out

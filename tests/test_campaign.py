@@ -15,6 +15,8 @@ from orftpc_cosim.app.cli import main as orftpc
 from orftpc_cosim.app.runner import run_scenario
 from orftpc_cosim.app.scenario import parse_scenario
 
+ROOT = Path(__file__).resolve().parents[1]
+
 BASE = """
 [simulation]
 Ts = 0.01
@@ -172,3 +174,16 @@ def test_an_unreachable_scheduler_is_one_clear_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--scheduler 'tcp://127.0.0.1:9' cannot be reached" in err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_axes_are_named_in_words_with_the_scenario_s_units():
+    """The figures' labels: a fault's amplitude in its sensor's unit, a plant parameter in the
+    FMU's, a road setting in words; an unknown key stays the key."""
+    from orftpc_cosim.app.axis_names import axis_label
+
+    campaign = load_campaign(ROOT / "examples" / "robustness.toml")
+    assert [axis_label(k, campaign.base) for k, _ in campaign.axes] == [
+        "fault 1 (sinusoid on x3) amplitude [m]", "ISO 8608 road class",
+        "sprung (body) mass ms [kg]"]
+    assert axis_label("variants.1.umax", campaign.base) == "actuator limit umax [N]"
+    assert axis_label("road.unheard_of", campaign.base) == "road.unheard_of"

@@ -216,3 +216,31 @@ def test_integer_and_real_bindings_survive_the_round_trip(tmp_path, small_fmus, 
                                        'parameters = { nope = 1.0 }\n')
     assert cosim(["export", str(tmp_path / "bad.toml"), "--ssp", str(tmp_path / "b.ssp")]) == 1
     assert "'nope'" in capsys.readouterr().err
+
+
+def test_export_never_replaces_its_inputs_and_an_existing_file_only_when_asked(
+        tmp_path, small_fmus, capsys):
+    """``--ssp`` naming the system file or one of its FMUs is refused even with
+    ``--overwrite``; an existing archive is replaced only with it; a symbolic link as the
+    target is never followed."""
+    system = chain(tmp_path, small_fmus)
+    text, fmu = system.read_bytes(), (tmp_path / "Clock.fmu").read_bytes()
+    for target in (system, tmp_path / "Clock.fmu"):
+        for extra in ([], ["--overwrite"]):
+            assert cosim(["export", str(system), "--ssp", str(target), *extra]) == 1
+            err = capsys.readouterr().err
+            assert "is an input of this export" in err and len(err.strip().splitlines()) == 1
+    assert system.read_bytes() == text and (tmp_path / "Clock.fmu").read_bytes() == fmu
+    ssp = tmp_path / "chain.ssp"
+    assert cosim(["export", str(system), "--ssp", str(ssp)]) == 0
+    assert cosim(["export", str(system), "--ssp", str(ssp)]) == 1
+    assert "exists; pass --overwrite to replace it" in capsys.readouterr().err
+    assert cosim(["export", str(system), "--ssp", str(ssp), "--overwrite"]) == 0
+    notes = tmp_path / "notes.txt"
+    notes.write_text("mine")
+    (tmp_path / "link.ssp").symlink_to(notes)
+    assert cosim(["export", str(system), "--ssp", str(tmp_path / "link.ssp"),
+                  "--overwrite"]) == 1
+    assert "is a symbolic link" in capsys.readouterr().err
+    assert notes.read_text() == "mine"
+    assert not list(tmp_path.glob(".*.part*"))  # no staged file left behind

@@ -35,6 +35,7 @@ import signal
 import sys
 import time
 import tomllib
+import warnings
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -303,6 +304,7 @@ def run_point(task: Task) -> list[dict]:
     """
     from orftpc_cosim.app.runner import run_scenario
 
+    warnings.filterwarnings("ignore", message="Solution may be inaccurate")  # counted
     t0 = time.perf_counter()
     rows = []
     base = {"key": task.key, **{f"axis:{k}": v for k, v in task.point.items()}}
@@ -460,7 +462,8 @@ def run_on_dask(tasks: list[Task], scheduler: str) -> Iterator[list[dict]]:
 def run_campaign(campaign: Campaign, out: Path, workers: int | None = None,
                  scheduler: str | None = None, traces: bool = False,
                  progress: bool | None = None) -> pd.DataFrame:
-    """Run the points that are missing in ``out`` and gather ``out/results.parquet``.
+    """Run the points that are missing in ``out`` and gather ``out/results.parquet``; the
+    axes in words with their units go to ``out/axes.json`` (the report's labels).
 
     Parameters
     ----------
@@ -478,8 +481,11 @@ def run_campaign(campaign: Campaign, out: Path, workers: int | None = None,
         A progress bar over points (with the failures so far); default on a terminal only.
     """
     from fmu_models import cached_fmu
+    from orftpc_cosim.app.axis_names import axis_label
 
     out.mkdir(parents=True, exist_ok=True)
+    (out / "axes.json").write_text(json.dumps(
+        {f"axis:{k}": axis_label(k, campaign.base) for k, _ in campaign.axes}, indent=1))
     tasks = tasks_of(campaign, out, traces)
     plants = {t.scenario.get("plant", {}).get("fmu", "QuarterCar") for t in tasks}
     for plant in plants & set(BUILTIN_PLANTS):

@@ -17,18 +17,21 @@ from master.errors import MasterError
 from master.interrupt import run_guarded
 from orftpc_cosim.errors import OrftpcError
 
-#: What ``run`` writes into its folder (and ``--overwrite`` replaces).
-RUN_OUTPUTS = ["trace.csv", "trace.meta.json", "metrics.json", "variants", "*.png"]
+#: What ``run`` writes into its folder (and ``--overwrite`` replaces), with what ``cosim
+#: convert`` derives from its trace there.
+RUN_OUTPUTS = ["trace.csv", "trace.meta.json", "metrics.json", "variants", "*.png",
+               "trace.mat"]
 
 
 def _run(args: argparse.Namespace) -> int:
     from master.outdir import claimed
-    from orftpc_cosim.app.runner import run_scenario
+    from orftpc_cosim.app.runner import run_scenario, select_variants
     from orftpc_cosim.app.scenario import load_scenario
 
     scn = load_scenario(args.scenario)
+    selected = select_variants(scn, args.variant)  # a typo is refused before any folder
     with claimed(args.out, RUN_OUTPUTS, args.overwrite) as out:
-        print(f"scenario {args.scenario}: {len(scn.variants)} variant(s), Ts = {scn.Ts} s, "
+        print(f"scenario {args.scenario}: {len(selected)} variant(s), Ts = {scn.Ts} s, "
               f"{scn.stop_time} s, {scn.algorithm}; writing to {out}/")
         res = run_scenario(scn, out, Path(args.scenario).resolve().parent,
                            progress=None if not args.quiet else False, variants=args.variant)
@@ -48,13 +51,14 @@ def _report(args: argparse.Namespace, scn, res, out: Path) -> None:
                   f"{m['solve_time_median_ms']:.3g} ms, p95 {m['solve_time_p95_ms']:.3g} ms")
     if not args.no_figures:
         umax = max(v.settings.umax for v in scn.variants)
-        figs = plot_all(res.traces, out, umax, scn.zmax, metric_columns(scn))
+        figs = plot_all(res.traces, out, umax, scn.zmax, metric_columns(scn),
+                        {v.name: v.sensors for v in scn.variants})
         print("figures: " + ", ".join(str(p) for p in figs))
     print(f"trace: {out / 'trace.csv'}\nmetrics: {out / 'metrics.json'}")
 
 
 #: What ``campaign`` writes into its folder (kept: a rerun continues the campaign).
-CAMPAIGN_OUTPUTS = ["results.parquet", "points", "runs.log", "traces", "*.png"]
+CAMPAIGN_OUTPUTS = ["results.parquet", "points", "runs.log", "traces", "*.png", "axes.json"]
 
 
 def _campaign(args: argparse.Namespace) -> int:
@@ -65,8 +69,13 @@ def _campaign(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers {args.workers} is invalid; expected >= 1")
     campaign = load_campaign(args.campaign)
-    with claimed(args.out, CAMPAIGN_OUTPUTS, resume=True) as out:
+    with claimed(args.out, CAMPAIGN_OUTPUTS, args.overwrite, resume=not args.overwrite) as out:
         keys = {t.key for t in tasks_of(campaign, out)}
+        other = done_keys(out) - keys
+        if other:
+            raise ValueError(f"--out {str(out)!r} holds {len(other)} point(s) of another "
+                             "campaign (or of this one before an edit); pass --overwrite to "
+                             "replace them, or choose another folder")
         done = len(keys & done_keys(out))
         engine = f"Dask scheduler {args.scheduler}" if args.scheduler else \
             f"{args.workers or os.cpu_count()} worker process(es)"
@@ -103,8 +112,12 @@ def _export(args: argparse.Namespace) -> int:
     scn = load_scenario(args.scenario)
     out = export_variant(scn, Path(args.scenario).resolve().parent, args.variant, args.out,
                          fmi=args.fmi, overwrite=args.overwrite)
+    from fmpy import read_model_description
+
     for f in sorted(out.iterdir()):
-        if not f.name.startswith("."):
+        if f.suffix == ".fmu":  # the plant keeps its own FMI version whatever --fmi says
+            print(f"{f}  (FMI {read_model_description(str(f)).fmiVersion})")
+        elif not f.name.startswith("."):
             print(f)
     print(f"check it: cosim run {out}/system.ssp --out OUT, then cosim compare against "
           f"orftpc-cosim run {args.scenario} --variant {args.variant}")
@@ -148,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--overwrite", action="store_true",
                    help="replace the previous run in DIR (refused without it)")
-    p.set_defaults(func=_run)
+    p.set_defaults(func=_run, kept="the traces up to there are kept, no metrics.json")
     c = sub.add_parser("campaign", help="run a robustness campaign (sweeps of scenarios)",
                        description="Run every point of a campaign file (base scenario, sweep "
                                    "axes, variants) on a process pool or a Dask cluster; write "
@@ -161,35 +174,41 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--traces", action="store_true", help="keep every point's traces")
     c.add_argument("--no-figures", action="store_true", help="skip the figures")
     c.add_argument("--quiet", action="store_true", help="no progress bar")
-    c.set_defaults(func=_campaign)
+    c.add_argument("--overwrite", action="store_true",
+                   help="replace another campaign's results in DIR (the same campaign resumes "
+                        "without it)")
+    c.set_defaults(func=_campaign, kept="the finished points are kept in DIR/points; run the "
+                                        "same command again to resume with the missing ones")
     r = sub.add_parser("campaign-report", help="summary and figures of a campaign folder",
                        description="Print the summary table of DIR/results.parquet and draw "
                                    "its figures into DIR.")
     r.add_argument("dir", help="campaign folder")
     r.add_argument("--no-figures", action="store_true", help="skip the figures")
-    r.set_defaults(func=_campaign_report)
+    r.set_defaults(func=_campaign_report, kept="nothing was changed")
     b = sub.add_parser("build-fmus", help="build the shipped plant FMUs",
                        description="Build QuarterCar.fmu (and LinearQuarterCar.fmu) into DIR.")
     b.add_argument("--out", required=True, metavar="DIR", help="output folder")
     b.add_argument("--fmu", action="append", help="only this FMU (repeatable)")
-    b.set_defaults(func=_build)
+    b.set_defaults(func=_build, kept="the FMUs built before it are kept")
     e = sub.add_parser("export", help="a variant's road, plant, faults and controller as FMUs "
-                       "and the loop as an SSP", description=__doc__)
+                       "and the loop as an SSP",
+                       description="Write one variant's closed loop as FMUs (road, plant, "
+                                   "fault block, controller, designed here) and DIR/system.ssp "
+                                   "with DIR/system.toml, for other masters and tools.")
     e.add_argument("scenario", help="scenario TOML file")
     e.add_argument("--variant", required=True, help="the variant to export")
     e.add_argument("--out", required=True, metavar="DIR", help="output folder")
     e.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
     e.add_argument("--overwrite", action="store_true", help="replace a previous export in DIR")
-    e.set_defaults(func=_export)
+    e.set_defaults(func=_export, kept="the export is incomplete: run it again with --overwrite")
     s = sub.add_parser("table", help="print the Table 2-style table of a metrics.json",
                        description="Print the metrics table of a previous run.")
     s.add_argument("metrics", help="metrics.json of a run")
-    s.set_defaults(func=_show)
+    s.set_defaults(func=_show, kept="nothing was changed")
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore", message="Solution may be inaccurate")
     return run_guarded("orftpc-cosim", lambda: args.func(args),
-                       (OrftpcError, MasterError, OSError, ValueError),
-                       "the traces up to there are kept, no metrics.json")
+                       (OrftpcError, MasterError, OSError, ValueError), args.kept)
 
 if __name__ == "__main__":
     sys.exit(main())

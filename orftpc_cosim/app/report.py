@@ -10,6 +10,7 @@ reductions of every point, per variant).
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -24,7 +25,8 @@ from orftpc_cosim.errors import ScenarioError  # noqa: E402
 
 
 def reductions(df: pd.DataFrame) -> pd.DataFrame:
-    """Every non-passive row with its ``reduction`` against passive at the same point.
+    """Every non-passive row with its ``reduction`` against passive at the same point (NaN
+    where passive's body-acceleration RMS is zero: no reduction is defined there).
 
     Parameters
     ----------
@@ -34,8 +36,10 @@ def reductions(df: pd.DataFrame) -> pd.DataFrame:
     ok = df[df["error"] == ""] if "error" in df else df
     passive = ok[ok["variant"] == "passive"].set_index("key")["body_acc_rms"]
     active = ok[ok["variant"] != "passive"].copy()
-    active["reduction"] = active["body_acc_rms"].to_numpy() / \
-        passive.reindex(active["key"]).to_numpy() - 1.0
+    reference = passive.reindex(active["key"]).to_numpy(float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = active["body_acc_rms"].to_numpy(float) / reference
+    active["reduction"] = np.where(reference > 0, ratio - 1.0, np.nan)
     return active
 
 
@@ -94,6 +98,11 @@ def figures(df: pd.DataFrame, out: Path) -> list[Path]:
     """
     red = reductions(df)
     axes = _axes(df)
+    names = json.loads((out / "axes.json").read_text()) if (out / "axes.json").is_file() else {}
+
+    def label(axis: str) -> str:
+        return names.get(axis, axis.removeprefix("axis:"))
+
     paths = []
     for axis in axes:
         fig, ax = plt.subplots(figsize=(7, 4))
@@ -101,9 +110,10 @@ def figures(df: pd.DataFrame, out: Path) -> list[Path]:
             m = rows.groupby(axis, sort=True)["reduction"].median()
             ax.plot([str(v) for v in m.index], 100 * m.to_numpy(), "o-", label=name)
         ax.axhline(0, color="k", lw=0.6)
-        ax.set_xlabel(axis.removeprefix("axis:"))
-        ax.set_ylabel("body acc. RMS vs passive [%]")
-        ax.set_title(f"Reduction against {axis.removeprefix('axis:')} (median over the rest)")
+        ax.set_xlabel(label(axis))
+        ax.set_ylabel("body-acceleration RMS against passive [%]")
+        ax.set_title("Change of body-acceleration RMS against passive (median over the other "
+                     "axes)", fontsize=9)
         ax.legend(fontsize=8)
         paths.append(_save(fig, out / f"reduction_vs_{_file(axis)}.png"))
     variants = list(dict.fromkeys(red["variant"]))
@@ -119,20 +129,21 @@ def figures(df: pd.DataFrame, out: Path) -> list[Path]:
                            vmin=-60, vmax=60)
             ax.set_xticks(range(len(grid.columns)), [str(v) for v in grid.columns])
             ax.set_yticks(range(len(grid.index)), [str(v) for v in grid.index])
-            ax.set_xlabel(b.removeprefix("axis:"))
+            ax.set_xlabel(label(b))
             if ax is panels[0][0]:
-                ax.set_ylabel(a.removeprefix("axis:"))
+                ax.set_ylabel(label(a))
             ax.set_title(name, fontsize=9)
             for (i, j), v in np.ndenumerate(100 * grid.to_numpy(float)):
                 ax.text(j, i, f"{v:+.0f}", ha="center", va="center", fontsize=8)
-        fig.colorbar(im, ax=panels[0].tolist(), label="body acc. RMS vs passive [%]")
+        fig.colorbar(im, ax=panels[0].tolist(),
+                     label="body-acceleration RMS against passive [%]")
         paths.append(_save(fig, out / "heatmap.png", tight=False))
     if variants:
         fig, ax = plt.subplots(figsize=(7, 4))
         data = [100 * red[red["variant"] == n]["reduction"].dropna().to_numpy() for n in variants]
         ax.boxplot(data, tick_labels=variants)
         ax.axhline(0, color="k", lw=0.6)
-        ax.set_ylabel("body acc. RMS vs passive [%]")
+        ax.set_ylabel("body-acceleration RMS against passive [%]")
         ax.set_title("Distribution over the points")
         paths.append(_save(fig, out / "distribution.png"))
     return paths
@@ -155,7 +166,9 @@ def campaign_report(out: Path, draw: bool = True) -> str:
     """
     path = Path(out) / "results.parquet"
     if not path.is_file():
-        raise ScenarioError(f"{str(path)!r} does not exist; run the campaign first")
+        raise ScenarioError(f"folder {str(out)!r} holds no results.parquet; expected a "
+                            "campaign folder (orftpc-cosim campaign FILE --out DIR writes one)",
+                            "campaign-report")
     df = pd.read_parquet(path)
     text = summary(df)
     if draw:

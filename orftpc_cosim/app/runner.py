@@ -121,6 +121,29 @@ def metric_columns(scn: Scenario) -> dict[str, str]:
             "u": "controller.u", **{s: f"plant.{P[s]}" for s in STATE_NAMES}}
 
 
+def select_variants(scn: Scenario, variants: list[str] | None) -> list[str]:
+    """The names of the variants to run: ``variants`` (every one when ``None``).
+
+    Parameters
+    ----------
+    scn : Scenario
+        The scenario.
+    variants : list of str or None
+        The names asked for.
+
+    Raises
+    ------
+    ScenarioError
+        For names that are not in the scenario, each named with the known ones.
+    """
+    known = [v.name for v in scn.variants]
+    unknown = [n for n in variants or [] if n not in known]
+    if unknown:
+        raise ScenarioError([f"--variant {n!r} is not in the scenario; expected one of "
+                             f"{known}" for n in unknown], scn.source)
+    return [n for n in known if not variants or n in variants]
+
+
 def build_systems(scn: Scenario, base: Path, variants: list[str] | None = None
                   ) -> dict[str, System]:
     """Every variant's system (or the named ones'), built before anything runs: a typo in
@@ -142,11 +165,7 @@ def build_systems(scn: Scenario, base: Path, variants: list[str] | None = None
         For unknown variant names, and every variant whose system cannot be built (its LMI
         infeasible, its plant FMU unreadable, a port missing), each named.
     """
-    known = [v.name for v in scn.variants]
-    unknown = [n for n in variants or [] if n not in known]
-    if unknown:
-        raise ScenarioError([f"--variant {n!r} is not in the scenario; expected one of "
-                             f"{known}" for n in unknown], scn.source)
+    select_variants(scn, variants)
     systems, problems = {}, []
     for v in scn.variants:
         if variants and v.name not in variants:
