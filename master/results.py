@@ -115,7 +115,8 @@ def write_mat(df: pd.DataFrame, path: str | os.PathLike) -> None:
     t = df["time"].to_numpy(float)
     out, names = {}, []
     for c in df.columns[1:]:
-        if df[c].dtype == object:
+        # strings and binaries (object, or pandas' string dtype) have no numeric form
+        if not (pd.api.types.is_numeric_dtype(df[c]) or pd.api.types.is_bool_dtype(df[c])):
             continue
         ident = _identifier(c)
         if ident in out:

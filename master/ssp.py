@@ -111,14 +111,21 @@ def _experiment(root: ET.Element) -> dict:
     de = root.find("ssd:DefaultExperiment", NS)
     if de is None:
         return exp
+    def number(text: str, where: str) -> float:
+        try:
+            return float(text)
+        except ValueError:
+            raise ConfigurationError(f"{where} = {text!r} is not a number; expected seconds") \
+                from None
+
     for key, attr in (("start_time", "startTime"), ("stop_time", "stopTime")):
         if de.get(attr) is not None:
-            exp[key] = float(de.get(attr))
+            exp[key] = number(de.get(attr), f"DefaultExperiment {attr}")
     for ann in de.iterfind("ssd:Annotations/ssc:Annotation", NS):
         node = ann.find("cosim:Experiment", NS)
         if ann.get("type") == ANNOTATION and node is not None:
             if node.get("step"):
-                exp["step"] = float(node.get("step"))
+                exp["step"] = number(node.get("step"), "the cosim annotation's step")
             if node.get("algorithm"):
                 exp["algorithm"] = node.get("algorithm")
             if node.get("record"):

@@ -42,9 +42,15 @@ from master.system import System
 
 
 def _parse(text: str, kind: str):
-    """One CSV field as a value of ``kind``, exactly (no float detour for integers)."""
+    """One CSV field as a value of ``kind``, exactly (no float detour for integers) and
+    strictly (Python's ``1_000`` is no CSV number; a real input is never NaN)."""
+    if kind in ("real", "integer") and "_" in text:
+        raise ValueError(text)
     if kind == "real":
-        return float(text)
+        value = float(text)
+        if value != value:
+            raise ValueError(text)
+        return value
     if kind == "integer":
         return int(text)
     if kind == "boolean":
@@ -72,13 +78,17 @@ class CSVInput(PythonSlave):
 
         label = f"input file {str(path)!r} of component {name!r}"
         try:
-            with open(path, newline="", encoding="utf-8") as f:
+            with open(path, newline="", encoding="utf-8-sig") as f:  # a BOM is tolerated
                 rows = [r for r in csv.reader(f, skipinitialspace=True) if r]
         except (OSError, UnicodeDecodeError, csv.Error) as e:
             raise ConfigurationError(f"{label} cannot be read: {e}") from None
         if not rows or rows[0][0] != "time":
             raise ConfigurationError(f"{label} has no 'time' first column")
         header, body = rows[0], rows[1:]
+        twice = sorted({c for c in header if header.count(c) > 1})
+        if twice:
+            raise ConfigurationError(f"{label}: column(s) {twice} appear twice in the header; "
+                                     "expected one column per input")
         bad = [i + 2 for i, r in enumerate(body) if len(r) != len(header)]
         if bad or not body:
             raise ConfigurationError(f"{label}: " + (f"row {bad[0]} has a different number of "
@@ -220,6 +230,9 @@ def load_system(path: str | Path, fmu_log: bool = False) -> tuple[System, Settin
                                  f"{e.start})") from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigurationError(f"system file {path}: not valid TOML: {e}") from None
+    except RecursionError:
+        raise ConfigurationError(f"system file {path}: arrays or tables nested too deeply "
+                                 "to read; expected a system description") from None
     problems = [f"unknown key {k!r} in {path.name}; expected experiment, components, "
                 "connections" for k in data if k not in ("experiment", "components",
                                                            "connections")]

@@ -65,6 +65,10 @@ def system_cases():
         (SYSTEM_BASE + "[components.q]\nfmu = \"p.fmu\"\nparameters = { k = \"abc\" }\n",
          "'k' expects a number"),
         (SYSTEM_BASE + "[components.q]\nfmu = \"p.fmu\"\nparameters = { k = true }\n", "'k'"),
+        (SYSTEM_BASE + "[components.q]\nfmu = \"p.fmu\"\nparameters = { k = nan }\n",
+         "'k' expects a number, not NaN"),
+        (SYSTEM_BASE + "[components.q]\nfmu = \"p.fmu\"\nparameters = { s_in = \"a\\u0000b\" }\n",
+         "'s_in' expects a string without NUL"),
         (SYSTEM_BASE + "[components.q]\nfmu = \"p.fmu\"\nparameters = { n_in = 1.5 }\n",
          "'n_in' expects an integer"),
         (SYSTEM_BASE + "[components.q]\nfmu = \"p.fmu\"\nparameters = { n_in = 3000000000 }\n",
@@ -136,7 +140,23 @@ CSV_CASES = [
     ('"time","u"\n', "no rows"),
     ('"time","n_in"\n0,1.5\n', "'n_in'"),
     ('"time","b_in"\n0,2\n', "'b_in'"),
+    ('"time","u","u"\n0,1,2\n', "column(s) ['u'] appear twice"),
+    ('"time","u"\n0,1_000\n', "'u'"),
+    ('"time","u"\n0,nan\n', "'u'"),
+    ('"time","n_in"\n0,1_0\n', "'n_in'"),
 ]
+
+
+def test_an_input_csv_with_a_byte_order_mark_is_read(tmp_path, fmu):
+    """Excel writes UTF-8 with a BOM: the 'time' column is found."""
+    shutil.copy(fmu, tmp_path / "p.fmu")
+    (tmp_path / "in.csv").write_bytes(b'\xef\xbb\xbf"time","u"\n0,1.5\n1,2.5\n')
+    (tmp_path / "s.toml").write_text('[experiment]\nstop_time = 1.0\nstep = 0.5\n'
+                                     '[components.i]\ncsv = "in.csv"\n'
+                                     '[components.p]\nfmu = "p.fmu"\n'
+                                     '[[connections]]\nfrom = "i.u"\nto = "p.u"\n')
+    assert cosim(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out")]) == 0
+    assert "i.u" in (tmp_path / "out" / "trace.csv").read_text().splitlines()[0]
 
 
 @pytest.fixture(scope="module")
@@ -224,6 +244,8 @@ def scenario_cases():
         (SCENARIO.replace('kind = "bump"', 'kind = "gravel"'), "road.kind"),
         (SCENARIO.replace('kind = "bump"', 'kind = "iso8608"\nroad_class = "Z"'), "road"),
         (SCENARIO.replace('kind = "bump"', 'kind = "iso8608"\nseed = 1.5'), "seed"),
+        (SCENARIO + '[[faults]]\nkind = "noise"\nstd = 0.1\nseed = -1\n',
+         "seed -1 is negative"),
         (SCENARIO.replace('kind = "bump"', 'kind = "sine"\nfrequency = "x"'), "frequency"),
         ("variants = []\n", "variants is empty"),
         ("variants = [5]\n", "variants[0]"),
@@ -306,6 +328,16 @@ def test_bad_scenario_file(tmp_path, capsys, text, key):
     rc = orftpc(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "--quiet",
                  "--no-figures"])
     check(rc, capsys.readouterr().err, key)
+
+
+def test_deeply_nested_files_are_one_line_in_every_command(tmp_path, capsys):
+    """A 5000-deep array (tomllib recurses) is refused by name, not as a RecursionError."""
+    (tmp_path / "s.toml").write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
+    for main, args in ((orftpc, ["run"]), (cosim, ["run"]), (orftpc, ["campaign"])):
+        rc = main([*args, str(tmp_path / "s.toml"), "--out", str(tmp_path / "o")])
+        err = capsys.readouterr().err
+        check(rc, err, "nested too deeply")
+        assert "RecursionError" not in err and len(err.strip().splitlines()) == 1
 
 
 def test_non_utf8_files(tmp_path, capsys):

@@ -158,12 +158,29 @@ def test_a_killed_campaign_resumes_without_running_a_point_twice(tmp_path):
     (CAMPAIGN.replace("values = [0.1, 0.35]", 'values = ["big", 0.35]'), "amplitude"),
     (CAMPAIGN + "what = 1\n", "'what'"),
     (CAMPAIGN.replace("num = 3", "num = 0"), "range"),
+    (CAMPAIGN.replace("values = [0.1, 0.35]", "values = [0.1, 0.35, 0.1]"),
+     "values repeat (0.1); expected each value once"),
+    (CAMPAIGN.replace("stop = 1100.0", "stop = 900.0"), "repeats a value"),
+    (CAMPAIGN.replace("faults.0.amplitude", "variants.0.name").replace(
+        "[0.1, 0.35]", '["a", "b"]'), "(variants.0.name) renames a variant"),
+    (CAMPAIGN.replace('key = "faults.0.amplitude"\n', ""), "axes[0] needs a 'key'"),
+    (CAMPAIGN.replace("num = 3", "num = 20000"), "the axes make 40000 points; the limit is "
+                                                 "10000 (--max-points raises it)"),
 ])
 def test_bad_campaign_files_get_one_clear_message(tmp_path, capsys, campaign, message):
     path = write(tmp_path, campaign=campaign)
     assert orftpc(["campaign", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 1
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+def test_a_base_scenario_that_is_no_toml_is_named(tmp_path, capsys):
+    path = write(tmp_path)
+    (tmp_path / "base.toml").write_text("[simulation\n")
+    assert orftpc(["campaign", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert f"base scenario {str(tmp_path / 'base.toml')!r} is not a valid TOML file" in err
+    assert len(err.strip().splitlines()) == 1
 
 
 def test_an_unreachable_scheduler_is_one_clear_line(tmp_path, capsys):

@@ -184,3 +184,19 @@ def test_a_symbolic_link_as_the_lock_is_refused_and_its_target_untouched(tmp_pat
     assert cosim(["run", str(system), "--out", str(out)]) == 1
     assert "holds a symbolic link .lock" in one_line(capsys.readouterr().err)
     assert notes.read_text() == "mine"
+
+
+def test_convert_to_mat_leaves_string_signals_out(tmp_path, capsys):
+    """A trace with a String output (pandas' string dtype) converts; the numbers stay exact."""
+    from scipy.io import loadmat
+
+    from master.trace import TraceWriter
+
+    w = TraceWriter(["p.x", "p.s"], tmp_path / "t.csv", types=["real", "string"])
+    w.append(0.0, [1.5, "hello"])
+    w.append(1.0, [2.5, "world"])
+    w.close({"ended": "completed"})
+    assert cosim(["convert", str(tmp_path / "t.csv"), "--to", "mat"]) == 0
+    data = loadmat(str(tmp_path / "t.mat"))
+    assert [str(n[0]) for n in data["names"].ravel()] == ["p.x"]
+    assert data["p_x"][0, 0]["data"].ravel().tolist() == [1.5, 2.5]

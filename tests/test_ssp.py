@@ -184,6 +184,12 @@ def test_export_refuses_components_that_are_not_fmus(tmp_path, small_fmus, capsy
      "LinearTransformation, which the master does not apply"),
     (lambda t: t.replace("fmus/Clock.fmu", "fmus/Missing.fmu"), "Missing.fmu"),
     (lambda t: t.replace('name="clk.rate"', 'name="nobody.rate"'), "names no component"),
+    (lambda t: t.replace('stopTime="1.0"/>', 'stopTime="1.0"><ssd:Annotations>'
+                         '<ssc:Annotation type="org.orftpc-cosim.experiment">'
+                         '<c:Experiment xmlns:c="https://orftpc-cosim.org/ssp/experiment" '
+                         'step="abc"/></ssc:Annotation></ssd:Annotations>'
+                         '</ssd:DefaultExperiment>'),
+     "the cosim annotation's step = 'abc' is not a number"),
 ])
 def test_bad_ssd_is_reported(tmp_path, small_fmus, capsys, edit, message):
     (tmp_path / "fmus").mkdir()

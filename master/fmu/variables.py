@@ -157,9 +157,10 @@ def alias_conflicts(elements: dict[str, Element], names, what: str, label: str) 
 def check_value(element: Element, value, label: str) -> tuple[object, str | None]:
     """``value`` converted for ``element``'s type, or a problem naming what was expected.
 
-    Types are not coerced: a Real takes an int or a float, an integer an int in its range
-    (an Enumeration also one of its item names), a Boolean ``true``/``false``, a String a
-    string, a Binary a hex string or bytes.
+    Types are not coerced: a Real takes an int or a float, not NaN (no model computes with
+    it; ``inf`` is kept, a bound such as an unlimited actuator), an integer an int in its
+    range (an Enumeration also one of its item names), a Boolean ``true``/``false``, a String
+    a string without NUL (C strings end there), a Binary a hex string or bytes.
     """
     name, kind = element.port.name, element.port.type
     given = f"{type(value).__name__} {value!r}"
@@ -170,6 +171,8 @@ def check_value(element: Element, value, label: str) -> tuple[object, str | None
     if kind == "real":
         if isinstance(value, bool) or not isinstance(value, int | float):
             return bad(f"a number ({element.suffix})")
+        if value != value:
+            return bad(f"a number, not NaN ({element.suffix})")
         return float(value), None
     if kind == "integer" and element.items and isinstance(value, str):
         names = dict(element.items)
@@ -190,6 +193,8 @@ def check_value(element: Element, value, label: str) -> tuple[object, str | None
     if kind == "string":
         if not isinstance(value, str):
             return bad("a string (String)")
+        if "\0" in value:
+            return bad("a string without NUL characters (String)")
         return value, None
     if kind == "binary":
         if isinstance(value, bytes):

@@ -51,6 +51,10 @@ from orftpc_cosim.errors import OrftpcError, ScenarioError
 COMBINE = ("product", "zip")
 
 
+#: The most points a campaign may have unless the command says otherwise (``--max-points``):
+#: each is validated as a scenario before anything runs.
+MAX_POINTS = 10_000
+
 @dataclass
 class Campaign:
     """A parsed campaign (module docstring).
@@ -138,6 +142,10 @@ def _axis_values(axis: dict, i: int) -> list:
         if not isinstance(values, list) or not values:
             raise ScenarioError(f"{where} ({axis['key']}): values = {values!r} is empty; "
                                 "expected a non-empty list")
+        repeated = sorted({json.dumps(v) for v in values if values.count(v) > 1})
+        if repeated:
+            raise ScenarioError(f"{where} ({axis['key']}): values repeat "
+                                f"({', '.join(repeated)}); expected each value once")
         return values
     r = axis["range"]
     ok = isinstance(r, dict) and set(r) == {"start", "stop", "num"} and all(
@@ -146,22 +154,35 @@ def _axis_values(axis: dict, i: int) -> list:
     if not ok:
         raise ScenarioError(f"{where} ({axis['key']}): range = {r!r} is invalid; expected "
                             "{ start = a, stop = b, num = n >= 1 }")
-    return [float(v) for v in np.linspace(r["start"], r["stop"], r["num"])]
+    values = [float(v) for v in np.linspace(r["start"], r["stop"], r["num"])]
+    if len(set(values)) < len(values):
+        raise ScenarioError(f"{where} ({axis['key']}): range = {r!r} repeats a value "
+                            "(start = stop with num > 1); expected distinct values")
+    return values
 
 
-def load_campaign(path: str | os.PathLike) -> Campaign:
+def _renames_a_variant(key: str) -> bool:
+    parts = key.split(".")
+    return len(parts) == 3 and parts[0] == "variants" and parts[2] == "name"
+
+
+def load_campaign(path: str | os.PathLike, max_points: int = MAX_POINTS) -> Campaign:
     """Read a campaign file and validate every point as a scenario.
 
     Parameters
     ----------
     path : path-like
         The campaign TOML.
+    max_points : int
+        The most points it may have (validated before any is built).
 
     Raises
     ------
     ScenarioError
-        Listing every problem: the file's keys, an axis with an unknown key (named), an empty
-        axis, zipped axes of different lengths, unknown variants, every invalid point.
+        Listing every problem: the file's keys, a base scenario that is no TOML (named), an
+        axis with an unknown key (named), an empty axis or one that repeats a value, an axis
+        or a ``set`` key that renames a variant, zipped axes of different lengths, unknown
+        variants, more points than ``max_points``, every invalid point.
     """
     path = Path(path)
     if not path.is_file():
@@ -170,6 +191,9 @@ def load_campaign(path: str | os.PathLike) -> Campaign:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise ScenarioError(f"not a valid TOML file: {e}", str(path)) from None
+    except RecursionError:
+        raise ScenarioError("arrays or tables nested too deeply to read; expected a "
+                            "campaign", str(path)) from None
     problems = [f"unknown key {k!r}; expected base, variants, combine, set, axes"
                 for k in data if k not in ("base", "variants", "combine", "set", "axes")]
     base_file = data.get("base")
@@ -180,7 +204,12 @@ def load_campaign(path: str | os.PathLike) -> Campaign:
     if not base_path.is_file():
         raise ScenarioError(problems + [f"base scenario {str(base_path)!r} does not exist"],
                             str(path))
-    base = tomllib.loads(base_path.read_text(encoding="utf-8"))
+    try:
+        base = tomllib.loads(base_path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError) as e:
+        raise ScenarioError(problems + [f"base scenario {str(base_path)!r} is not a valid TOML "
+                                        f"file: {e or 'nested too deeply'}"], str(path)) \
+            from None
     fixed = data.get("set", {})
     if not isinstance(fixed, dict):
         problems.append(f"set = {fixed!r}; expected a table of dotted keys")
@@ -200,9 +229,17 @@ def load_campaign(path: str | os.PathLike) -> Campaign:
         raw_axes = []
     for i, axis in enumerate(raw_axes):
         try:
-            axes.append((axis["key"], _axis_values(axis, i)))
+            values = _axis_values(axis, i)
         except ScenarioError as e:
             problems += e.problems
+            continue
+        if _renames_a_variant(axis["key"]):
+            problems.append(f"axes[{i}] ({axis['key']}) renames a variant; expected a setting "
+                            "(the variants a campaign runs are its 'variants' list)")
+            continue
+        axes.append((axis["key"], values))
+    problems += [f"set: {k!r} renames a variant; expected a setting" for k in fixed
+                 if _renames_a_variant(k)]
     if combine == "zip" and len({len(v) for _, v in axes}) > 1:
         problems.append("zipped axes have different lengths: " + ", ".join(
             f"{k} has {len(v)}" for k, v in axes) + "; expected equal lengths")
@@ -217,6 +254,11 @@ def load_campaign(path: str | os.PathLike) -> Campaign:
                  for v in variants if v not in known]
     if problems:
         raise ScenarioError(problems, str(path))
+    count = (int(np.prod([len(v) for _, v in axes], dtype=float)) if combine == "product"
+             else len(axes[0][1]))
+    if count > max_points:
+        raise ScenarioError(f"the axes make {count} points; the limit is {max_points} "
+                            "(--max-points raises it)", str(path))
     campaign = Campaign(base, base_path.parent, axes, combine, variants, str(path))
     keys = [k for k, _ in axes]
     combos = product(*(v for _, v in axes)) if combine == "product" else zip(*(v for _, v in axes))

@@ -68,7 +68,9 @@ def _campaign(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers {args.workers} is invalid; expected >= 1")
-    campaign = load_campaign(args.campaign)
+    if args.max_points < 1:
+        raise ValueError(f"--max-points {args.max_points} is invalid; expected >= 1")
+    campaign = load_campaign(args.campaign, args.max_points)
     with claimed(args.out, CAMPAIGN_OUTPUTS, args.overwrite, resume=not args.overwrite) as out:
         keys = {t.key for t in tasks_of(campaign, out)}
         other = done_keys(out) - keys
@@ -174,6 +176,8 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--traces", action="store_true", help="keep every point's traces")
     c.add_argument("--no-figures", action="store_true", help="skip the figures")
     c.add_argument("--quiet", action="store_true", help="no progress bar")
+    c.add_argument("--max-points", type=int, default=10_000, metavar="N",
+                   help="refuse a campaign of more points (default 10000)")
     c.add_argument("--overwrite", action="store_true",
                    help="replace another campaign's results in DIR (the same campaign resumes "
                         "without it)")

@@ -190,6 +190,9 @@ def load_scenario(path: str | Path) -> Scenario:
             from None
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"not valid TOML: {e}", str(path)) from None
+    except RecursionError:
+        raise ScenarioError("arrays or tables nested too deeply to read; expected a "
+                            "scenario", str(path)) from None
     return parse_scenario(data, str(path))
 
 

@@ -260,7 +260,11 @@ class Noise(Fault):
     _draw: tuple[float, float] | None = field(default=None, repr=False)
 
     def _problems(self) -> list[str]:
-        return [f"fault 'noise' std {self.std} is negative"] if self.std < 0 else []
+        out = [f"fault 'noise' std {self.std} is negative"] if self.std < 0 else []
+        if self.seed < 0:  # numpy's generators take seeds >= 0 only
+            out.append(f"fault 'noise' seed {self.seed} is negative; expected an integer "
+                       ">= 0")
+        return out
 
     def reset(self) -> None:
         """A new generator from the seed at the next draw."""
