@@ -29,7 +29,12 @@ def _run(args: argparse.Namespace) -> int:
         if Path(args.system).suffix.lower() in (".ssp", ".ssd"):
             from master.ssp import load_ssp
 
-            system, settings = load_ssp(args.system, tmp, fmu_log=args.fmu_log, **overrides)
+            if args.max_extract <= 0:
+                raise ValueError(f"--max-extract {args.max_extract:g} is invalid; expected "
+                                 "a size > 0 in MB")
+            system, settings = load_ssp(args.system, tmp, fmu_log=args.fmu_log,
+                                        max_extract=int(args.max_extract * 1024**2),
+                                        **overrides)
         else:
             system, settings = load_system(args.system, fmu_log=args.fmu_log)
             settings = replace(settings, **overrides)
@@ -113,6 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-feedthrough", action="store_true",
                    help="do not resolve direct feedthrough: a plain Jacobi master, as fmpy's "
                         "simulate_ssp (to cross-check against one)")
+    p.add_argument("--max-extract", type=float, default=2048.0, metavar="MB",
+                   help="the most an SSP archive may unpack, in all (default 2048 MB)")
     p.add_argument("--fmu-log", action="store_true",
                    help="turn the FMUs' debug logging on and show every log line")
     p.set_defaults(func=_run)

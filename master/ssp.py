@@ -16,12 +16,13 @@ An SSD from another tool without it needs the step from the caller (``cosim run 
 
 from __future__ import annotations
 
+import re
 import tempfile
 import tomllib
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 from fmpy import read_model_description
 from fmpy.ssp.ssd import Component as SSDComponent
@@ -42,6 +43,8 @@ NS = {
 }
 #: Annotation type carrying the master's experiment settings.
 ANNOTATION = "org.orftpc-cosim.experiment"
+#: Bytes an archive may unpack in all (the FMUs its SSD references), unless raised.
+MAX_EXTRACT = 2 * 1024**3
 #: FMI variable type -> SSP connector / parameter type element.
 SSP_TYPES = {"Real": "Real", "Float64": "Real", "Float32": "Real", "Integer": "Integer",
              "Int8": "Integer", "Int16": "Integer", "Int32": "Integer", "Int64": "Integer",
@@ -133,18 +136,22 @@ def _experiment(root: ET.Element) -> dict:
     return exp
 
 
-def read_ssp(path: str | Path, extract_to: str | Path) -> SSPSystem:
+def read_ssp(path: str | Path, extract_to: str | Path,
+             max_extract: int = MAX_EXTRACT) -> SSPSystem:
     """Read and flatten an ``.ssp`` archive or a bare ``.ssd`` file.
 
-    FMU sources of an archive are extracted to ``extract_to``; those of a bare ``.ssd`` are
-    resolved relative to its folder.
+    Archives stay archives: the FMU sources of an archive are resolved inside it and only
+    they are extracted (to ``extract_to``, at most ``max_extract`` bytes in all); those of a
+    bare ``.ssd`` are resolved in its folder or below, never above it.
 
     Raises
     ------
     ConfigurationError
         Listing every problem: a file that is not valid SSP 1.0 (with the schema errors),
-        components that are not FMUs, missing sources, connections with transformations,
-        system inputs that nothing drives.
+        components that are not FMUs, two components of one name, a name that is not safe
+        as a trace column or a file name, a source outside the archive (or above the
+        ``.ssd``), missing sources, more to extract than ``max_extract``, connections with
+        transformations, system inputs that nothing drives.
     """
     path = Path(path)
     if not path.is_file():
@@ -156,6 +163,8 @@ def read_ssp(path: str | Path, extract_to: str | Path) -> SSPSystem:
     except Exception as e:  # noqa: BLE001 - fmpy raises plain Exception for schema errors
         raise ConfigurationError(f"{path.name} is not a valid SSP 1.0 system: {e}") from None
     problems: list[str] = []
+    inside = (extract_to if archive is path else path.parent).resolve()
+    members: dict[str, str] = {}  # component -> the archive member it runs
     components: dict[str, tuple[Path, dict]] = {}
     edges: dict[str, str] = {}  # qualified end connector -> qualified start connector
     inputs: list[tuple[str, str]] = []  # (component name, connector) of FMU inputs
@@ -182,22 +191,49 @@ def read_ssp(path: str | Path, extract_to: str | Path) -> SSPSystem:
                     problems.append(f"component {name!r} has type {el.type!r}; only FMUs "
                                     f"({FMU_TYPE}) can be run")
                     continue
-                src = (extract_to if archive is path else path.parent) / el.source
-                if not src.is_file():
-                    problems.append(f"component {name!r}: source {el.source!r} not found")
+                if not el.name or el.name in (".", "..") or re.search(r"[/\\\x00-\x1f]",
+                                                                       el.name):
+                    problems.append(f"component name {el.name!r} is not safe as a trace "
+                                    "column or a file name; expected no '/', '\\' or "
+                                    "control characters, and not '.' or '..'")
                     continue
+                if name in components:
+                    problems.append(f"two components are named {name!r}; expected unique "
+                                    "names")
+                    continue
+                relative = PurePosixPath(el.source or "")
+                src = (inside / relative).resolve()
+                if relative.is_absolute() or not src.is_relative_to(inside):
+                    where = "the archive" if archive is path else "the .ssd's folder"
+                    problems.append(f"component {name!r}: source {el.source!r} lies outside "
+                                    f"{where}; expected a path inside it")
+                    continue
+                members[name] = str(PurePosixPath(*[p for p in relative.parts if p != "."]))
                 start: dict = {}
                 for values in _binding_values(el, problems):
                     start.update(values)
-                components[name] = (src, start)
+                components[name] = (src, start)  # src checked once extracted
                 inputs.extend((name, c.name) for c in el.connectors if c.kind == "input")
             else:
                 problems.append(f"element {path_!r} ({type(el).__name__}) is not supported")
 
-    if zipfile.is_zipfile(archive) and archive is path:
-        with zipfile.ZipFile(archive) as zf:
-            zf.extractall(extract_to)
     walk(ssd.system, "")
+    if archive is path:  # only the FMUs the SSD references, within the size limit
+        with zipfile.ZipFile(archive) as zf:
+            infos = {str(PurePosixPath(*[p for p in PurePosixPath(i.filename).parts
+                                         if p != "."])): i for i in zf.infolist()}
+            wanted = [infos[m] for m in dict.fromkeys(members.values()) if m in infos]
+            total = sum(i.file_size for i in wanted)
+            if total > max_extract:
+                raise ConfigurationError(f"{path.name}: the FMUs it references unpack to "
+                                         f"{total} bytes, above the limit of {max_extract} "
+                                         "(cosim run --max-extract MB raises it)")
+            for info in wanted:
+                zf.extract(info, extract_to)
+    for name, member in members.items():
+        if not (inside / member).is_file():
+            problems.append(f"component {name!r}: source {member!r} not found")
+            components.pop(name, None)
     with zipfile.ZipFile(archive) as zf:
         root = ET.fromstring(zf.read("SystemStructure.ssd"))
     problems += _transformations(root)
@@ -248,10 +284,11 @@ def _binding_values(element, problems: list[str]) -> list[dict]:
 
 
 def load_ssp(path: str | Path, extract_to: str | Path, fmu_log: bool = False,
-             **overrides) -> tuple[System, Settings]:
+             max_extract: int = MAX_EXTRACT, **overrides) -> tuple[System, Settings]:
     """A validated :class:`System` and its :class:`Settings` from an SSP file.
 
-    ``fmu_log`` turns every FMU's debug logging on (echoed to stderr).
+    ``fmu_log`` turns every FMU's debug logging on (echoed to stderr); ``max_extract`` is
+    :func:`read_ssp`'s.
 
     ``overrides`` (``start_time``, ``stop_time``, ``step``, ``algorithm``, ``record``; ``None``
     values ignored) take precedence over the file's ``DefaultExperiment`` and annotation.
@@ -261,7 +298,7 @@ def load_ssp(path: str | Path, extract_to: str | Path, fmu_log: bool = False,
     ConfigurationError
         As :func:`read_ssp`, and when no communication step is known.
     """
-    ssp = read_ssp(path, extract_to)
+    ssp = read_ssp(path, extract_to, max_extract)
     exp = {**ssp.experiment, **{k: v for k, v in overrides.items() if v is not None}}
     if "step" not in exp:
         raise ConfigurationError(f"{Path(path).name} gives no communication step (SSP 1.0 has "

@@ -250,3 +250,64 @@ def test_export_never_replaces_its_inputs_and_an_existing_file_only_when_asked(
     assert "is a symbolic link" in capsys.readouterr().err
     assert notes.read_text() == "mine"
     assert not list(tmp_path.glob(".*.part*"))  # no staged file left behind
+
+
+def _rewritten(ssp, out, edit, extra=()):
+    """``ssp`` with its SSD edited by ``edit`` and the entries ``extra`` (name, bytes) added."""
+    with zipfile.ZipFile(ssp) as src, zipfile.ZipFile(out, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "SystemStructure.ssd":
+                data = edit(data.decode()).encode()
+            dst.writestr(info, data)
+        for name, data in extra:
+            dst.writestr(name, data)
+    return out
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda t: t.replace('source="resources/', 'source="../../outside/', 1), "lies outside"),
+    (lambda t: t.replace('source="resources/', 'source="/abs/resources/', 1), "lies outside"),
+    (lambda t: t.replace('name="integ"', 'name="clk"', 1), "two components are named 'clk'"),
+    (lambda t: t.replace('name="integ"', 'name="../../x"', 1), "is not safe"),
+])
+def test_an_archive_stays_an_archive(tmp_path, small_fmus, capsys, edit, message):
+    """Reliability: an SSP's components resolve only inside it, names are unique and safe."""
+    system = chain(tmp_path, small_fmus)
+    ssp = tmp_path / "chain.ssp"
+    assert cosim(["export", str(system), "--ssp", str(ssp)]) == 0
+    bad = _rewritten(ssp, tmp_path / "bad.ssp", edit)
+    assert cosim(["run", str(bad), "--out", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_only_the_referenced_fmus_are_extracted_within_the_limit(tmp_path, small_fmus,
+                                                                 capsys, monkeypatch):
+    """An unreferenced 50 MB entry (it compresses to 50 kB) is never unpacked; a limit below
+    the referenced FMUs' size is refused, naming the option that raises it."""
+    system = chain(tmp_path, small_fmus)
+    ssp = tmp_path / "chain.ssp"
+    assert cosim(["export", str(system), "--ssp", str(ssp)]) == 0
+    padded = _rewritten(ssp, tmp_path / "padded.ssp", lambda t: t,
+                        [("resources/padding.bin", b"\0" * 50_000_000)])
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    monkeypatch.setenv("TMPDIR", str(temp))
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", None)  # TMPDIR read again
+    seen = []
+    real_extract = zipfile.ZipFile.extract
+    monkeypatch.setattr(zipfile.ZipFile, "extract",
+                        lambda self, member, *a, **k: seen.append(getattr(member, "filename",
+                                                                          member))
+                        or real_extract(self, member, *a, **k))
+    assert cosim(["run", str(padded), "--out", str(tmp_path / "out")]) == 0
+    assert sorted(seen) == sorted(n for n in zipfile.ZipFile(ssp).namelist()
+                                  if n.endswith(".fmu"))
+    assert cosim(["run", str(padded), "--out", str(tmp_path / "out2"),
+                  "--max-extract", "0.001"]) == 1
+    assert "above the limit of 1048 (cosim run --max-extract MB raises it)" in \
+        capsys.readouterr().err
