@@ -204,3 +204,87 @@ def test_the_axes_are_named_in_words_with_the_scenario_s_units():
         "sprung (body) mass ms [kg]"]
     assert axis_label("variants.1.umax", campaign.base) == "actuator limit umax [N]"
     assert axis_label("road.unheard_of", campaign.base) == "road.unheard_of"
+
+
+CRASHING_CAR = '''"""A quarter car that dies with SIGSEGV in its first step when ms = 999 kg."""
+import os
+import signal
+
+try:
+    from fmu_models.quarter_car import QuarterCar
+except ImportError:  # inside the FMU, resources/ is the import root
+    from quarter_car import QuarterCar
+
+
+class CrashingCar(QuarterCar):
+    def do_step(self, current_time, step_size):
+        if self.ms == 999.0:
+            os.kill(os.getpid(), signal.SIGSEGV)
+        return super().do_step(current_time, step_size)
+'''
+
+
+def test_a_point_whose_fmu_kills_its_process_costs_that_point_alone(tmp_path):
+    """Reliability: a plant FMU that segfaults at one point breaks the pool; that point is
+    recorded as failed with its signal, the others finish, the campaign exits 0; and its
+    workers watch the parent: killed with SIGKILL, it leaves no worker behind."""
+    from pythonfmu.builder import FmuBuilder
+
+    script = tmp_path / "crashing_car.py"
+    script.write_text(CRASHING_CAR)
+    fmu = FmuBuilder.build_FMU(script, dest=tmp_path, needsExecutionTool=False,
+                               project_files=[ROOT / "fmu_models" / "quarter_car.py"])
+    (tmp_path / "base.toml").write_text(BASE.format(stop=0.2).replace(
+        "[road]", f'[plant]\nfmu = "{Path(fmu).name}"\n[road]'))
+    (tmp_path / "c.toml").write_text('base = "base.toml"\nvariants = ["passive"]\n'
+                                     '[[axes]]\nkey = "plant.parameters.ms"\n'
+                                     'values = [973.0, 999.0, 1100.0]\n')
+    out = subprocess.run([sys.executable, "-m", "orftpc_cosim.app.cli", "campaign",
+                          str(tmp_path / "c.toml"), "--out", str(tmp_path / "out"),
+                          "--workers", "2", "--quiet", "--no-figures"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    df = pd.read_parquet(tmp_path / "out" / "results.parquet").set_index(
+        "axis:plant.parameters.ms")
+    assert df.loc[999.0, "error"] == "WorkerDied: the point's process died (signal SIGSEGV)"
+    assert (df.loc[[973.0, 1100.0], "error"] == "").all()
+    assert df.loc[[973.0, 1100.0], "body_acc_rms"].notna().all()
+    # the parent killed outright: its workers end themselves
+    proc = subprocess.Popen([sys.executable, "-m", "orftpc_cosim.app.cli", "campaign",
+                             str(ROOT / "examples" / "robustness.toml"), "--out",
+                             str(tmp_path / "big"), "--workers", "2", "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert "writing to" in proc.stdout.readline()
+    time.sleep(3)  # the workers are up and running points
+    children = _children(proc.pid)
+    assert children
+    proc.kill()
+    proc.wait()
+    end = time.monotonic() + 20
+    while any(_alive(c) for c in children) and time.monotonic() < end:
+        time.sleep(0.2)
+    assert not [c for c in children if _alive(c)]
+
+
+def _children(pid: int) -> list[int]:
+    """Every process below ``pid`` (from /proc)."""
+    below, frontier = [], [pid]
+    while frontier:
+        parent = frontier.pop()
+        for stat in Path("/proc").glob("[0-9]*/stat"):
+            try:
+                fields = stat.read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == parent:
+                below.append(int(stat.parent.name))
+                frontier.append(int(stat.parent.name))
+    return below
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"

@@ -33,11 +33,13 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
 import time
 import tomllib
 import warnings
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from itertools import product
 from pathlib import Path
@@ -435,14 +437,64 @@ def gather(out: Path, keys: list[str]) -> pd.DataFrame:
     return df
 
 
-def _ignore_sigint() -> None:
-    """Pool workers leave SIGINT to the parent, which stops them."""
+def _worker(parent: int) -> None:
+    """A pool worker: SIGINT is the parent's to handle (it stops the workers); and it ends
+    itself when the parent is gone, however the parent died (``kill -9`` included)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.5)
+            try:
+                os.kill(parent, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:  # another user's process took the pid: ours is gone
+                os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="parent-watch").start()
+
+
+def _pool(workers: int) -> ProcessPoolExecutor:
+    # forked from a fork server that started clean (no threads: a solver's thread pool in the
+    # parent, forked, can deadlock a child) with the package imported once
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["orftpc_cosim.app.runner"])
+    return ProcessPoolExecutor(max_workers=workers, initializer=_worker,
+                               initargs=(os.getpid(),), mp_context=ctx)
+
+
+def _stop(pool: ProcessPoolExecutor) -> list[int | None]:
+    """End the pool's processes now; their exit codes."""
+    processes = list(getattr(pool, "_processes", {}).values())
+    for p in processes:
+        p.terminate()  # a stop (a signal, an error) ends the running points now
+    pool.shutdown(wait=True, cancel_futures=True)
+    return [p.exitcode for p in processes]
+
+
+def _died(task: Task, code: int | None) -> list[dict]:
+    """The rows of a point whose worker process died, written like any failed point's."""
+    how = (f"signal {signal.Signals(-code).name}" if code is not None and code < 0
+           and -code in signal.valid_signals() else f"exit code {code}")
+    rows = [{"key": task.key, **{f"axis:{k}": v for k, v in task.point.items()},
+             "variant": name, "wall_time_s": float("nan"),
+             "error": f"WorkerDied: the point's process died ({how})"}
+            for name in task.variants]
+    points = Path(task.out) / "points"
+    points.mkdir(parents=True, exist_ok=True)
+    pd.DataFrame(rows).to_parquet(points / f"{task.key}.parquet", index=False)
+    return rows
 
 
 def run_on_pool(tasks: list[Task], workers: int) -> Iterator[list[dict]]:
     """Run the tasks on a local process pool; yield each point's rows as it finishes.
+
+    A worker that dies (a signal, a segfault in an FMU, out of memory) breaks the pool: the
+    points it left unfinished are run again, each in a pool of its own, so that the one
+    whose process dies again is recorded as failed with the signal (a failed point never
+    stops a campaign) and the others finish.
 
     Parameters
     ----------
@@ -451,19 +503,28 @@ def run_on_pool(tasks: list[Task], workers: int) -> Iterator[list[dict]]:
     workers : int
         Processes.
     """
-    # forked from a fork server that started clean (no threads: a solver's thread pool in the
-    # parent, forked, can deadlock a child) with the package imported once
-    ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(["orftpc_cosim.app.runner"])
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint, mp_context=ctx)
+    pool = _pool(workers)
+    unfinished = []
     try:
-        futures = [pool.submit(run_point, t) for t in tasks]
+        futures = {pool.submit(run_point, t): t for t in tasks}
         for f in as_completed(futures):
-            yield f.result()
+            try:
+                rows = f.result()
+            except BrokenProcessPool:
+                unfinished.append(futures[f])
+                continue
+            yield rows
     finally:
-        for p in list(getattr(pool, "_processes", {}).values()):
-            p.terminate()  # a stop (a signal, an error) ends the running points now
-        pool.shutdown(wait=True, cancel_futures=True)
+        _stop(pool)
+    for task in unfinished:  # alone, so that a death names its point
+        pool = _pool(1)
+        try:
+            rows = pool.submit(run_point, task).result()
+        except BrokenProcessPool:
+            rows = None
+        finally:
+            codes = _stop(pool)
+        yield rows if rows is not None else _died(task, next(iter(codes), None))
 
 
 def run_on_dask(tasks: list[Task], scheduler: str) -> Iterator[list[dict]]:
