@@ -180,3 +180,30 @@ def test_a_failed_extraction_leaves_no_temp_folder(tmp_path, monkeypatch):
     with pytest.raises(FMUError, match="cannot be extracted"):
         run(System([load_fmu("m", bad)]), Settings(stop_time=0.1, step=0.1))
     assert list(tmp.iterdir()) == []
+
+
+@pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
+def test_a_corrupt_library_with_a_relative_out_keeps_the_meta_and_no_lock(tmp_path,
+                                                                          monkeypatch, capsys):
+    """fmpy changes the working directory to load an FMU's library and does not change it
+    back when the load fails: the run still writes its meta into the relative --out and
+    leaves no lock (the master restores the directory)."""
+    import zipfile
+
+    good = build_c_fmu("probe2", tmp_path, ("CoSimulation",))
+    bad = tmp_path / "bad.fmu"
+    with zipfile.ZipFile(good) as src, zipfile.ZipFile(bad, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            dst.writestr(info, b"not a shared library" if info.filename.endswith(".so")
+                         else data)
+    (tmp_path / "s.toml").write_text('[experiment]\nstop_time = 0.2\nstep = 0.1\n'
+                                     '[components.p]\nfmu = "bad.fmu"\n')
+    monkeypatch.chdir(tmp_path)
+    assert cosim(["run", "s.toml", "--out", "o"]) == 1
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "No such file" not in err
+    assert Path.cwd() == tmp_path
+    meta = json.loads((tmp_path / "o" / "trace.meta.json").read_text())
+    assert meta["ended"].startswith("failed at t=0")
+    assert not (tmp_path / "o" / ".lock").exists()

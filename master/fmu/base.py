@@ -193,12 +193,15 @@ class FMUComponent(Component):
             shutil.rmtree(self._unzipdir, ignore_errors=True)
             self._unzipdir = None
             raise FMUError(f"FMU {self.label} cannot be extracted: {e}") from None
+        cwd = os.getcwd()  # fmpy changes it to load the library, and not back if that fails
         try:
             self._slave = self._call("instantiate", self._instantiate)
         except FMUError:
             raise
         except Exception as e:  # noqa: BLE001 - fmpy's plain Exception when it returns NULL
             raise self.failure(str(e).rstrip(".")) from None
+        finally:
+            os.chdir(cwd)
         self._readers = [(self._accessor(s, vrs, n, write=False), names, tuple_getter(slots))
                          for (s, vrs, n, slots), names in self._read_plan()]
         self._read_names = [n for _, names, _ in self._readers for n in names]
