@@ -344,27 +344,33 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
                             who, t)
         failure.__cause__ = e
     finally:
-        if progress is not None:
-            progress.close()
-        for name, comp in comps.items():
-            try:
-                timed(name, comp.terminate)
-            except Exception as e:  # noqa: BLE001 - free the others whatever this one does
-                failure = failure or StepError(f"terminating {name!r} failed: {e}", name, t)
-        error = None if failure is None else str(failure)
-        if isinstance(failure, InterruptError):
-            failure.time = t
-            ended = f"{failure} at t={t:g}"
-        elif failure is not None:
-            ended = f"failed at t={t:g}: {error}"
-        meta = {"algorithm": settings.algorithm, "order": order, "step": h,
-                "start_time": t0, "stop_time": settings.stop_time,
-                "completed": ended == "completed", "ended": ended, "error": error,
-                "wall_time_s": timed.total,
-                "components": {n: str(getattr(c, "path", type(c).__name__))
-                               for n, c in comps.items()}}
-        writer.close(meta)
+        with deferred():  # a second Ctrl-C during the cleanup waits for the meta
+            if progress is not None:
+                progress.close()
+            for name, comp in comps.items():
+                try:
+                    timed(name, comp.terminate)
+                except Exception as e:  # noqa: BLE001 - free the others whatever this does
+                    failure = failure or StepError(f"terminating {name!r} failed: {e}", name,
+                                                   t)
+            error = None if failure is None else str(failure)
+            if isinstance(failure, InterruptError):
+                failure.time = t
+                ended = f"{failure} at t={t:g}"
+            elif failure is not None:
+                ended = f"failed at t={t:g}: {error}"
+            meta = {"algorithm": settings.algorithm, "order": order, "step": h,
+                    "start_time": t0, "stop_time": settings.stop_time,
+                    "completed": ended == "completed", "ended": ended, "error": error,
+                    "wall_time_s": timed.total,
+                    "components": {n: str(getattr(c, "path", type(c).__name__))
+                                   for n, c in comps.items()}}
+            writer.close(meta)
+        late = pending()
     result = Result(writer, settings.algorithm, order, timed.total, error, ended, writer.count)
+    if failure is None and late is not None:  # the run completed; the signal still stops
+        failure = InterruptError(late)
+        failure.time = t
     if failure is not None:
         failure.result = result
         raise failure

@@ -34,6 +34,15 @@ class Slow(PythonSlave):
         self.t = t + h
 
 
+class SlowToStop(Slow):
+    """Slow, whose cleanup is interrupted by a second SIGINT (as a user pressing Ctrl-C twice
+    would)."""
+
+    def terminate(self):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.2)
+
+
 class Exits(PythonSlave):
     def get_outputs(self):
         return {}
@@ -207,3 +216,18 @@ def test_a_corrupt_library_with_a_relative_out_keeps_the_meta_and_no_lock(tmp_pa
     meta = json.loads((tmp_path / "o" / "trace.meta.json").read_text())
     assert meta["ended"].startswith("failed at t=0")
     assert not (tmp_path / "o" / ".lock").exists()
+
+
+def test_a_second_ctrl_c_during_the_cleanup_still_leaves_a_complete_meta(tmp_path):
+    system = tmp_path / "s.toml"
+    system.write_text('[experiment]\nstop_time = 100.0\nstep = 0.01\n'
+                      '[components.slow]\npython = "test_reliability:SlowToStop"\n')
+    proc = start(system, tmp_path / "out", tmp_path)
+    wait_for_rows(tmp_path / "out" / "trace.csv")
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    meta = json.loads((tmp_path / "out" / "trace.meta.json").read_text())
+    assert meta["ended"].startswith("interrupted (SIGINT) at t=")
+    assert meta["rows"] == len(read_trace(tmp_path / "out" / "trace.csv"))
