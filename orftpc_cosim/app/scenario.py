@@ -233,6 +233,12 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
                                         "max_substep")}, "plant.parameters", p)
     ports = _check(plant.get("ports", {}), dict.fromkeys(PLANT_PORTS, str), "plant.ports", p)
     ports = {k: ports.get(k, k) for k in PLANT_PORTS}
+    for name in sorted({n for n in ports.values() if list(ports.values()).count(n) > 1}):
+        shared = [k for k, n in ports.items() if n == name]
+        p.append(f"plant.ports: {', '.join(shared)} all name the plant's variable {name!r}; "
+                 "expected one variable per port")
+    p += [f"plant.ports.{k} = {n!r} is empty; expected a variable name of the plant"
+          for k, n in ports.items() if not n.strip()]
     for k, v in params.items():
         if not v > 0 and not (v == 0 and k in ("Ns", "cs", "cus")):
             p.append(f"plant.parameters.{k} = {v} is invalid; expected > 0"
