@@ -42,6 +42,10 @@ COMMANDS = {
     "robustness": [["orftpc-cosim", "campaign", "examples/robustness.toml", "--out",
                     "{tmp}/robustness", "--quiet", "--no-figures"],
                    ["orftpc-cosim", "campaign-report", "{tmp}/robustness", "--no-figures"]],
+    # the FMPy example of docs/export.md, run as printed beside the export it steps
+    "fmpy_example": [["orftpc-cosim", "export", "examples/paper.toml", "--variant",
+                      "dynamic_fault_offline", "--out", "{tmp}/fmus"],
+                     ["python-block", "docs/export.md"]],
 }
 BENCHMARKS = ("benchmarks/cpu_agreement.py", "benchmarks/mpc_timing.py",
               "benchmarks/master_vs_fmpy.py", "benchmarks/trace_memory.py",
@@ -75,8 +79,19 @@ def run(scenario: str, out: Path, figures: tuple[str, ...] = ()) -> dict:
     return json.loads((out / "metrics.json").read_text())["variants"]
 
 
+def python_block(doc: str) -> str:
+    """The first ``python`` fenced block of ``doc`` (a path below the repository)."""
+    text = (ROOT / doc).read_text()
+    code = text[text.index("```python") + len("```python"):]
+    return code[:code.index("```")]
+
+
 def command(argv: list[str], tmp: str) -> str:
-    """Run one documented command from the repository's root; its standard output."""
+    """Run one documented command from the repository's root (``python-block DOC``: the
+    document's Python example, in the scratch folder); its standard output."""
+    if argv[0] == "python-block":
+        return subprocess.run([sys.executable, "-c", python_block(argv[1])], check=True,
+                              capture_output=True, text=True, cwd=tmp).stdout.rstrip()
     exe = {"python": [sys.executable], "orftpc-cosim": [sys.executable, "-m",
                                                         "orftpc_cosim.app.cli"]}
     args = exe[argv[0]] + [a.replace("{tmp}", tmp) for a in argv[1:]]

@@ -253,8 +253,8 @@ def test_the_readme_example_steps_the_fmus_by_hand(exports, tmp_path, monkeypatc
     section = (ROOT / "docs" / "export.md").read_text()
     code = section[section.index("```python") + len("```python"):]
     code = code[:code.index("```")]
-    printed = section[section.index("prints `u = ") + len("prints `"):]
-    printed = printed[:printed.index("`")]
+    printed = section[section.index("<!-- results:fmpy_example -->"):]
+    printed = printed.split("```")[1].strip()
     # the example uses the whole-scenario offline export (4 s; it runs only 3 s of it)
     (tmp_path / "fmus").symlink_to(exports["dynamic_fault_offline", 2])
     monkeypatch.chdir(tmp_path)
