@@ -180,6 +180,8 @@ def campaign_report(out: Path, draw: bool = True) -> str:
 def _save(fig, path: Path, tight: bool = True) -> Path:
     if tight:
         fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    # the bounding box of what is drawn: a long axis name (in words, with its unit) is never
+    # cut off, with a layout tight_layout cannot handle (a colour bar over several axes)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
     return path
