@@ -467,7 +467,7 @@ def _pool(workers: int) -> ProcessPoolExecutor:
 
 def _stop(pool: ProcessPoolExecutor) -> list[int | None]:
     """End the pool's processes now; their exit codes."""
-    processes = list(getattr(pool, "_processes", {}).values())
+    processes = list((getattr(pool, "_processes", None) or {}).values())
     for p in processes:
         p.terminate()  # a stop (a signal, an error) ends the running points now
     pool.shutdown(wait=True, cancel_futures=True)
