@@ -119,7 +119,7 @@ def test_every_figure_block_of_the_docs_is_what_make_results_wrote():
     for doc in DOCS:
         for m in results.BLOCK.finditer(doc.read_text()):
             assert m.group(0) == written[m.group(2)], f"{doc.name}: block {m.group(2)}"
-            assert m.group(0).count("\n") > 4, f"{doc.name}: block {m.group(2)} is empty"
+            assert m.group(0).split("```")[1].strip(), f"{doc.name}: block {m.group(2)} is empty"
 
 
 def test_the_slow_commands_are_the_results_command_s():
