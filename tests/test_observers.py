@@ -170,3 +170,61 @@ def test_an_inaccurate_design_solve_is_reported_not_warned():
                             "descriptor", ObserverWeights())
         assert common_lyapunov_exists(normalized_model().A)
     assert d.status in ("optimal", "optimal_inaccurate") and d.margin > 0
+
+
+def _recession(A, C, B, Dv, Cz, decay):
+    """The direction ``(dP_r, dG, dH_r)``, entries in [-1, 1], that makes the linear part of
+    every bounded-real block (method.md 5.1, ``gamma`` held) most negative while staying
+    negative semidefinite, with ``dP_r >= 0``: its trace sum, and the direction."""
+    import cvxpy as cp
+
+    from orftpc_cosim.estimation import design
+    from orftpc_cosim.sdp import SymmetricVariable
+
+    n, ny = A[0].shape[0], C.shape[0]
+    dP = [SymmetricVariable(n).expr for _ in A]
+    dG, dH = cp.Variable((n, n)), [cp.Variable((n, ny)) for _ in A]
+    cons = [p >> 0 for p in dP] + [cp.abs(dG) <= 1] + [cp.abs(h) <= 1 for h in dH] + \
+        [cp.abs(p) <= 1 for p in dP]
+    blocks = []
+    for r in range(len(A)):
+        for j in range(len(A)):
+            M = design._blocks(A, B, C, Dv, np.zeros_like(Cz), decay, dP, dG, dH, 0.0, r, j,
+                               cp)
+            blocks.append(0.5 * (M + M.T))
+            cons.append(blocks[-1] << 0)
+    prob = cp.Problem(cp.Minimize(sum(cp.trace(M) for M in blocks)), cons)
+    prob.solve(solver=cp.CLARABEL)
+    assert prob.status == "optimal"
+    return prob.value, [p.value for p in dP], dG.value, [h.value for h in dH]
+
+
+def test_the_descriptor_lmi_leaves_its_gain_free_along_a_recession_direction():
+    """Why the descriptor observer's gain cannot be selected on the central path
+    (docs/method.md 7.1), on the paper's model: its LMI (decay 1) has a direction ``D`` along
+    which every block's linear part is negative semidefinite (to the solver's tolerance),
+    ``dP >= 0`` and gamma unchanged. In exact arithmetic ``x + t D`` is then feasible for
+    every ``t >= 0`` and the barrier decreases without bound: no central point exists. The
+    gain ``G^-1 H`` is not constant along it: moving by the solution's own scale changes it
+    far beyond rounding (2.7% on this machine; the bound asserted, 1e-4, holds for any
+    direction of the face the solver may return)."""
+    from orftpc_cosim.estimation import design
+
+    m = normalized_model()
+    dm = descriptor_matrices(m.C)
+    nx, ny = m.nx, m.ny
+    A = [dm["T1"] @ np.hstack([a, np.zeros((nx, ny))]) for a in m.A]
+    B = [dm["T1"] @ d for d in m.D]
+    Cz = np.hstack([np.eye(nx), np.zeros((nx, ny))])
+    Dv = np.zeros((ny, 1))
+    value, dP, dG, dH = _recession(A, dm["E2"], B, Dv, Cz, 1.0)
+    assert value < -1.0
+    assert min(np.linalg.eigvalsh(p).min() for p in dP) > -1e-6
+    linear = [design._blocks(A, B, dm["E2"], Dv, np.zeros_like(Cz), 1.0, dP, dG, dH, 0.0, r,
+                             j, np) for r in range(2) for j in range(2)]
+    assert max(np.linalg.eigvalsh(0.5 * (M + M.T)).max() for M in linear) < 1e-6
+    d = design_observer(m, "descriptor", ObserverWeights())
+    # dL/dt = G^-1 (dH - dG L) at the design's point, over the solution's scale
+    rate = max(np.abs(np.linalg.solve(d.G, h - dG @ L)).max() / np.abs(L).max()
+               for h, L in zip(dH, d.L))
+    assert rate * np.abs(d.G).max() > 1e-4
