@@ -4,7 +4,8 @@
 signal raises :class:`~master.errors.InterruptError` at once (``finally`` blocks and ``with``
 statements clean up as for any exception); inside one (:func:`deferred`) it is only noted,
 and the loop stops at its next communication point (:func:`pending`), so that no component
-is interrupted inside a step.
+is interrupted inside a step. Every signal is also noted when it raises, so that one a
+library swallows is raised again at the next :func:`check`.
 """
 
 from __future__ import annotations
@@ -21,9 +22,11 @@ _state = {"deferring": 0, "pending": None}
 
 
 def _handler(signum, frame) -> None:
-    if _state["deferring"]:
-        _state["pending"] = signum
-    else:
+    # noted in every case: a library that runs the handler inside its own code and swallows
+    # what it raises (Clarabel's solver checks for signals while it iterates) cannot lose it;
+    # the next check (:func:`check`, a run's next communication point) raises it again
+    _state["pending"] = signum
+    if not _state["deferring"]:
         raise InterruptError(signum)
 
 
@@ -35,6 +38,7 @@ def signals_handled() -> Iterator[None]:
         yield
         return
     previous = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    _state["pending"] = None
     try:
         yield
     finally:
@@ -53,9 +57,17 @@ def deferred() -> Iterator[None]:
 
 
 def pending() -> int | None:
-    """The signal noted inside :func:`deferred`, if any (and forget it)."""
+    """The signal noted since the last call, if any (and forget it)."""
     signum, _state["pending"] = _state["pending"], None
     return signum
+
+
+def check() -> None:
+    """Raise :class:`InterruptError` for a signal noted and not yet raised to the end (one
+    that a library swallowed)."""
+    signum = pending()
+    if signum is not None:
+        raise InterruptError(signum)
 
 
 def run_guarded(prog: str, command: Callable[[], int], user_errors: tuple[type, ...],
@@ -81,8 +93,11 @@ def run_guarded(prog: str, command: Callable[[], int], user_errors: tuple[type, 
     """
     with signals_handled():
         try:
-            return command()
+            code = command()
+            check()  # a signal swallowed on the way, after the command's last check
+            return code
         except InterruptError as e:
+            pending()  # raised to the end: forgotten
             where = f" at t={e.time:g}" if hasattr(e, "time") else ""
             print(f"{prog}: {e}{where}; {kept}", file=sys.stderr)
             return e.exit_code

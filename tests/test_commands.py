@@ -200,3 +200,28 @@ def test_convert_to_mat_leaves_string_signals_out(tmp_path, capsys):
     data = loadmat(str(tmp_path / "t.mat"))
     assert [str(n[0]) for n in data["names"].ravel()] == ["p.x"]
     assert data["p_x"][0, 0]["data"].ravel().tolist() == [1.5, 2.5]
+
+
+def _swallowing(returned: int = 0) -> int:
+    """What Clarabel's solver does with a Ctrl-C that lands in it: the handler runs inside
+    it, and the exception it raises is swallowed."""
+    import time
+
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.5)
+    except BaseException:  # noqa: BLE001 - the library's, not ours
+        pass
+    return returned
+
+
+def test_an_interrupt_a_library_swallows_is_raised_at_the_next_check():
+    from master.errors import InterruptError
+    from master.interrupt import check, run_guarded, signals_handled
+
+    with signals_handled():
+        _swallowing()
+        with pytest.raises(InterruptError):
+            check()
+        check()  # raised once: forgotten
+    assert run_guarded("x", _swallowing, (), "kept") == 130

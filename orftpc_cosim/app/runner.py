@@ -17,6 +17,7 @@ import pandas as pd
 
 from fmu_models import cached_fmu
 from master import MasterError, Settings, System, load_fmu, run
+from master.interrupt import check
 from master.trace import TraceWriter
 from orftpc_cosim.app.metrics import compute_metrics
 from orftpc_cosim.app.scenario import BUILTIN_PLANTS, Scenario, Variant
@@ -174,6 +175,7 @@ def build_systems(scn: Scenario, base: Path, variants: list[str] | None = None
             systems[v.name] = build_system(scn, v, base)
         except (OrftpcError, MasterError) as e:
             problems.append(f"variant {v.name!r}: {e}")
+        check()  # an interrupt a solver swallowed during the design stops here
     if problems:
         raise ScenarioError(problems, scn.source)
     return systems
