@@ -28,7 +28,7 @@ import pandas as pd
 
 from master.component import Value, tuple_getter
 from master.errors import ConfigurationError, InterruptError, MasterError, StepError
-from master.interrupt import deferred, pending
+from master.interrupt import check, deferred, pending
 from master.system import System
 from master.trace import TraceWriter
 
@@ -282,11 +282,6 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
             row.extend(get(values[c]))
         writer.append(at, row)
 
-    def interrupted_at(at: float) -> None:
-        signum = pending()
-        if signum is not None:
-            raise InterruptError(signum)
-
     def loop() -> str:
         nonlocal t
         for name, comp in comps.items():
@@ -294,7 +289,7 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
             refresh(name, t0)
         for k in range(settings.n_steps + 1):
             t = t0 + k * h
-            interrupted_at(t)
+            check()  # a signal noted during the step stops the run here
             for name in system.feedthrough_order if settings.feedthrough else ():
                 timed(name, comps[name].set_inputs, gather(name))
                 refresh(name, t)

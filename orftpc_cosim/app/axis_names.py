@@ -4,6 +4,7 @@ campaign's figures (``faults.0.amplitude`` is "fault 1 (sinusoid on x3) amplitud
 from __future__ import annotations
 
 from fmu_models.quarter_car import PARAMETERS
+from orftpc_cosim.model.quarter_car import STATE_UNITS
 
 #: Scenario fields whose unit does not depend on the scenario: words, unit.
 FIELDS = {
@@ -23,8 +24,6 @@ FAULT_FIELDS = {"amplitude": ("amplitude", None), "value": ("value", None),
                 "phase": ("phase", "rad"), "factor": ("gain factor", ""),
                 "start": ("start", "s"), "stop": ("stop", "s"), "period": ("period", "s"),
                 "duration": ("duration", "s"), "sensor": ("sensor", "")}
-#: Units of the states, which the sensors measure.
-STATE_UNITS = {"x1": "m", "x2": "m/s", "x3": "m", "x4": "m/s"}
 
 
 def _with_unit(words: str, unit: str | None) -> str:

@@ -362,17 +362,27 @@ def run_point(task: Task) -> list[dict]:
             rows.append({**base, "variant": name, **_flat(res.metrics[name]),
                          "wall_time_s": wall, "error": ""})
     except (OrftpcError, ValueError, RuntimeError, ArithmeticError) as e:
-        wall = time.perf_counter() - t0
-        rows = [{**base, "variant": name, "wall_time_s": wall,
-                 "error": f"{type(e).__name__}: {e}".splitlines()[0]} for name in task.variants]
+        rows = _failed(task, f"{type(e).__name__}: {e}".splitlines()[0],
+                       time.perf_counter() - t0)
+    _store(task, rows)
+    with open(Path(task.out) / "runs.log", "a") as log:  # one line per completed run
+        log.write(f"{task.key}\n")
+    return rows
+
+
+def _failed(task: Task, error: str, wall: float) -> list[dict]:
+    """A failed point's rows: one per variant, with its error."""
+    return [{"key": task.key, **{f"axis:{k}": v for k, v in task.point.items()},
+             "variant": name, "wall_time_s": wall, "error": error} for name in task.variants]
+
+
+def _store(task: Task, rows: list[dict]) -> None:
+    """``DIR/points/<key>.parquet``, written beside and renamed into place."""
     points = Path(task.out) / "points"
     points.mkdir(parents=True, exist_ok=True)
     tmp = points / f".{task.key}.{os.getpid()}.parquet"
     pd.DataFrame(rows).to_parquet(tmp, index=False)
     tmp.replace(points / f"{task.key}.parquet")
-    with open(Path(task.out) / "runs.log", "a") as log:  # one line per completed run
-        log.write(f"{task.key}\n")
-    return rows
 
 
 def _flat(metrics: dict) -> dict:
@@ -478,13 +488,8 @@ def _died(task: Task, code: int | None) -> list[dict]:
     """The rows of a point whose worker process died, written like any failed point's."""
     how = (f"signal {signal.Signals(-code).name}" if code is not None and code < 0
            and -code in signal.valid_signals() else f"exit code {code}")
-    rows = [{"key": task.key, **{f"axis:{k}": v for k, v in task.point.items()},
-             "variant": name, "wall_time_s": float("nan"),
-             "error": f"WorkerDied: the point's process died ({how})"}
-            for name in task.variants]
-    points = Path(task.out) / "points"
-    points.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(rows).to_parquet(points / f"{task.key}.parquet", index=False)
+    rows = _failed(task, f"WorkerDied: the point's process died ({how})", float("nan"))
+    _store(task, rows)
     return rows
 
 

@@ -36,14 +36,13 @@ from orftpc_cosim.app.runner import build_systems
 from orftpc_cosim.app.scenario import BUILTIN_PLANTS, Scenario
 from orftpc_cosim.control.solution import SOLVE_PATHS, STATUS_CODES
 from orftpc_cosim.errors import ScenarioError
-from orftpc_cosim.model.quarter_car import STATE_NAMES
+from orftpc_cosim.model.quarter_car import STATE_NAMES, STATE_UNITS
 
 ROOT = Path(__file__).resolve().parents[2]
 #: Component -> FMU file stem (the plant keeps its own: QuarterCar for the shipped one).
 FMU_NAMES = {"road": "Road", "fault": "SensorFaults", "controller": "ORFTPCController"}
 #: What an export writes (the patterns ``--overwrite`` may replace).
 OUTPUTS = ["*.fmu", "system.toml", "system.ssp"]
-STATE_UNITS = {"x1": "m", "x2": "m/s", "x3": "m", "x4": "m/s"}
 
 
 def version() -> str:

@@ -26,10 +26,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from orftpc_cosim.model.quarter_car import STATE_UNITS  # noqa: E402
+
 STATE_LABELS = ("x1 tire defl. [m]", "x2 wheel vel. [m/s]", "x3 stroke [m]",
                 "x4 body vel. [m/s]")
-#: Units of the states, which are also the sensors' (a fault on sensor ``x3`` is in m).
-STATE_UNITS = {"x1": "m", "x2": "m/s", "x3": "m", "x4": "m/s"}
 STYLES = ("-", "--", "-.", ":")
 
 

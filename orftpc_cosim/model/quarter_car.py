@@ -21,6 +21,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from fmu_models.quarter_car import PARAMETERS as FMU_PARAMETERS
+from fmu_models.quarter_car import STATES as FMU_STATES
 from orftpc_cosim.errors import ScenarioError
 
 GRAVITY = 9.80665
@@ -91,3 +92,5 @@ def continuous_matrices(p: QuarterCarParameters, a: float = 0.0
 
 #: Plant output names of the state, in order.
 STATE_NAMES = ("x1", "x2", "x3", "x4")
+#: Unit of each state, which is also a sensor's (a fault on sensor ``x3`` is in m): the FMU's.
+STATE_UNITS = {name: unit for name, unit, _ in FMU_STATES}
