@@ -1,7 +1,8 @@
 """How far a scenario's metrics move with the CPU: the same run under two OpenBLAS kernels
 (``OPENBLAS_CORETYPE``, set here in the child processes only, never in tests or CI), two
 runs side by side; prints the largest relative difference of every Table 2 metric, per
-variant, and the integer diagnostics that differ.
+variant, that of the observer design's ``gamma`` and margin, and the integer diagnostics that
+differ.
 
     python benchmarks/cpu_agreement.py [SCENARIO] [--kernels Haswell Sandybridge]
 
@@ -23,6 +24,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 METRICS = ("body_acc_max", "body_acc_rms", "susp_defl_max", "susp_defl_rms", "tire_defl_max",
            "tire_defl_rms", "u_max", "u_rms")
+#: The observer design's figures (variants with an observer).
+DESIGN = ("observer_gamma", "observer_margin")
 WALL_CLOCK = ("wall_time_s", "solve_time_median_ms", "solve_time_p95_ms")
 
 
@@ -44,15 +47,21 @@ def main() -> None:
         # side by side, one child process per core
         a, b = pool.map(lambda k: run(Path(args.scenario), k, Path(tmp) / k), args.kernels)
     print(f"{args.scenario}: {args.kernels[0]} against {args.kernels[1]}")
-    print(f"{'variant':32s} {'max rel diff':>12s}  integer diagnostics that differ")
+    print(f"{'variant':32s} {'metrics':>9s} {'observer':>9s}  integer diagnostics that differ")
     worst = 0.0
+
+    def apart(v: str, keys) -> float:
+        keys = [k for k in keys if k in a[v]]
+        return max((abs(a[v][k] - b[v][k]) / abs(a[v][k]) if a[v][k] else abs(b[v][k])
+                    for k in keys), default=0.0)
+
     for v in a:
-        d = max((abs(a[v][k] - b[v][k]) / abs(a[v][k]) if a[v][k] else abs(b[v][k]))
-                for k in METRICS)
-        worst = max(worst, d)
+        d, o = apart(v, METRICS), apart(v, DESIGN)
+        worst = max(worst, d, o)
         ints = [k for k in a[v] if k not in WALL_CLOCK and not isinstance(a[v][k], float)
                 and a[v][k] != b[v][k]]
-        print(f"{v:32s} {d:12.2e}  {', '.join(ints) or '-'}")
+        design = f"{o:9.2e}" if DESIGN[0] in a[v] else f"{'-':>9s}"
+        print(f"{v:32s} {d:9.2e} {design}  {', '.join(ints) or '-'}")
     print(f"largest: {worst:.2e}")
 
 

@@ -159,17 +159,108 @@ def test_dimension_errors_name_the_argument():
         LPVModel(A=[], B=[], D=[], C=np.eye(1), Ts=0.01, weights=None)
 
 
-def test_an_inaccurate_design_solve_is_reported_not_warned():
-    """The descriptor observer's LMI ends "inaccurate" in Clarabel: the status is recorded in
-    the design, and no library warning reaches the user (warnings raised as errors here)."""
+def test_a_descriptor_design_warns_nothing():
+    """No library warning reaches the user from the descriptor observer's design (warnings
+    raised as errors here), and its selection is recorded as "optimal"."""
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         d = design_observer(normalized_model(np.array([[0, 0, 1.0, 0], [0, 0, 0, 1.0]])),
                             "descriptor", ObserverWeights())
-        assert common_lyapunov_exists(normalized_model().A)
-    assert d.status in ("optimal", "optimal_inaccurate") and d.margin > 0
+    assert d.status == "optimal" and d.margin > 0
+
+
+def _descriptor_error_system(m):
+    """The descriptor observer's error system of method.md 5.1: ``A_r = T1 Abar_r``, the gain
+    multiplying ``E2``, the road through ``T1 D_r``, ``z = e_x``."""
+    dm = descriptor_matrices(m.C)
+    nx, ny = m.nx, m.ny
+    A = [dm["T1"] @ np.hstack([a, np.zeros((nx, ny))]) for a in m.A]
+    B = [ObserverWeights().road * dm["T1"] @ d for d in m.D]
+    Cz = np.hstack([np.eye(nx), np.zeros((nx, ny))])
+    return dm, A, B, Cz
+
+
+def test_the_descriptor_error_transfer_does_not_depend_on_the_gain():
+    """From a zero error, e(k+1) = (T1 Abar - L E2) e + T1 D v gives the same e for every L
+    (E2 T1 = 0 and E2 T1 Abar = 0: E2 e stays 0), and e = T1 e_x: simulated with a random
+    gain (scaled so that E2 e's own dynamics -E2 L contract, else rounding grows) and with
+    L = 0 on a random road, at either vertex."""
+    m = normalized_model()
+    dm, A, B, _ = _descriptor_error_system(m)
+    v = RNG.standard_normal(200)
+    gain = RNG.standard_normal((6, 2))
+    gain *= 0.5 / np.max(np.abs(np.linalg.eigvals(dm["E2"] @ gain)))
+    for r in range(2):
+        runs = []
+        for L in (np.zeros((6, 2)), gain):
+            e, es = np.zeros(6), []
+            for vk in v:
+                e = (A[r] - L @ dm["E2"]) @ e + B[r][:, 0] * vk
+                es.append(e)
+            runs.append(np.array(es))
+        np.testing.assert_allclose(runs[1], runs[0], rtol=0, atol=1e-12 * np.abs(runs[0]).max())
+        np.testing.assert_allclose(runs[0], runs[0][:, :4] @ dm["T1"].T, atol=1e-15)
+
+
+def test_the_descriptor_observers_estimate_does_not_depend_on_its_gain():
+    """Eq. 9's ``Lcal = L + Acal T2`` is zero, so ``E2 V(k+1) = -E2 L E2 V(k)`` stays 0 from
+    ``V(0) = 0``: fed the same random measurements, inputs and road, the observer with a
+    gain (``-E2 L`` contracting) and with ``L = 0`` give the same estimates."""
+    m = normalized_model()
+    dm = descriptor_matrices(m.C)
+    gain = RNG.standard_normal((6, 2))
+    gain *= 0.5 / np.max(np.abs(np.linalg.eigvals(dm["E2"] @ gain)))
+    with_gain = DescriptorObserver(m, [gain, 2 * gain / 3], preview=True)
+    zero = DescriptorObserver(m, [np.zeros((6, 2))], preview=True)
+    u = w = None
+    for _ in range(300):
+        y = RNG.standard_normal(2)
+        a, b = with_gain.make_step(y, u, w), zero.make_step(y, u, w)
+        scale = np.abs(np.r_[b.x, b.f]).max()
+        np.testing.assert_allclose(np.r_[a.x, a.f], np.r_[b.x, b.f], rtol=0,
+                                   atol=1e-12 * scale)
+        u, w = RNG.standard_normal(1), RNG.standard_normal(1)
+
+
+def test_the_descriptor_gain_zero_attains_the_least_gamma_of_every_gain():
+    """method.md 5.1's LMI (one Clarabel solve of the least mu, every gain free) against the
+    same LMI at L = 0 (the gain's row multiplied by zero): the same least gamma, to the
+    solver's accuracy; the design's gamma, selected on the state error's LMI, lies within
+    1 / (1 - delta) of it, its gains are zero and its certificate holds (re-checked)."""
+    from types import SimpleNamespace
+
+    from orftpc_cosim.estimation.design import OBSERVER_DELTA
+
+    m = normalized_model()
+    dm, A, B, Cz = _descriptor_error_system(m)
+    free = observer_gains(A, dm["E2"], B, Cz, delta=None).gamma
+    zero = observer_gains(A, np.zeros((2, 6)), B, Cz, delta=None).gamma
+    assert zero == pytest.approx(free, rel=1e-6)
+    d = design_observer(m, "descriptor", ObserverWeights())
+    assert free * (1 - 1e-6) <= d.gamma <= free / (1 - OBSERVER_DELTA)
+    assert all(np.all(L == 0) for L in d.L) and len(d.L) == 2
+    state = SimpleNamespace(P=d.P, G=d.G, H=d.H, gamma=d.gamma,
+                            L=[np.linalg.solve(d.G, h) for h in d.H])
+    _check_certificate(state, list(m.A), np.zeros((2, 4)), list(m.D), Cz @ dm["T1"],
+                       np.zeros((2, 1)), 1.0)
+
+
+def test_the_descriptor_design_is_a_function_of_its_data():
+    """Data perturbed by 1e-12 (relative, random) move the descriptor design's gamma by no
+    more than 1e-8 and its margin (an eigenvalue at the selected point, to the accuracy the
+    barrier's Newton solves reach) by no more than 1e-6 relative: no flat face amplifies
+    rounding (the LMI's own point moved its gains by 1.2e-4 between two OpenBLAS kernels)."""
+    m = normalized_model()
+    base = design_observer(m, "descriptor", ObserverWeights())
+    rng = np.random.default_rng(1)
+    for _ in range(2):
+        A = [a * (1 + 1e-12 * rng.standard_normal(a.shape)) for a in m.A]
+        moved = design_observer(LPVModel(A=A, B=m.B, D=m.D, C=m.C, Ts=m.Ts,
+                                         weights=m.weights), "descriptor", ObserverWeights())
+        assert moved.gamma == pytest.approx(base.gamma, rel=1e-8)
+        assert moved.margin == pytest.approx(base.margin, rel=1e-6)
 
 
 def _recession(A, C, B, Dv, Cz, decay):
@@ -200,31 +291,27 @@ def _recession(A, C, B, Dv, Cz, decay):
 
 
 def test_the_descriptor_lmi_leaves_its_gain_free_along_a_recession_direction():
-    """Why the descriptor observer's gain cannot be selected on the central path
-    (docs/method.md 7.1), on the paper's model: its LMI (decay 1) has a direction ``D`` along
-    which every block's linear part is negative semidefinite (to the solver's tolerance),
-    ``dP >= 0`` and gamma unchanged. In exact arithmetic ``x + t D`` is then feasible for
-    every ``t >= 0`` and the barrier decreases without bound: no central point exists. The
-    gain ``G^-1 H`` is not constant along it: moving by the solution's own scale changes it
-    far beyond rounding (2.7% on this machine; the bound asserted, 1e-4, holds for any
+    """Why the descriptor observer's gain is not taken from its LMI (docs/method.md 7.1), on
+    the paper's model: the LMI (decay 1) has a direction ``D`` along which every block's
+    linear part is negative semidefinite (to the solver's tolerance), ``dP >= 0`` and gamma
+    unchanged. In exact arithmetic ``x + t D`` is then feasible for every ``t >= 0`` and the
+    barrier decreases without bound: no central point exists. The gain ``G^-1 H`` of the
+    LMI's own point is not constant along it: moving by the solution's own scale changes it
+    far beyond rounding (2.7% on one machine; the bound asserted, 1e-4, holds for any
     direction of the face the solver may return)."""
     from orftpc_cosim.estimation import design
 
     m = normalized_model()
-    dm = descriptor_matrices(m.C)
-    nx, ny = m.nx, m.ny
-    A = [dm["T1"] @ np.hstack([a, np.zeros((nx, ny))]) for a in m.A]
-    B = [dm["T1"] @ d for d in m.D]
-    Cz = np.hstack([np.eye(nx), np.zeros((nx, ny))])
-    Dv = np.zeros((ny, 1))
+    dm, A, B, Cz = _descriptor_error_system(m)
+    Dv = np.zeros((m.ny, 1))
     value, dP, dG, dH = _recession(A, dm["E2"], B, Dv, Cz, 1.0)
     assert value < -1.0
     assert min(np.linalg.eigvalsh(p).min() for p in dP) > -1e-6
     linear = [design._blocks(A, B, dm["E2"], Dv, np.zeros_like(Cz), 1.0, dP, dG, dH, 0.0, r,
                              j, np) for r in range(2) for j in range(2)]
     assert max(np.linalg.eigvalsh(0.5 * (M + M.T)).max() for M in linear) < 1e-6
-    d = design_observer(m, "descriptor", ObserverWeights())
-    # dL/dt = G^-1 (dH - dG L) at the design's point, over the solution's scale
+    d = observer_gains(A, dm["E2"], B, Cz, delta=None)
+    # dL/dt = G^-1 (dH - dG L) at the LMI's point, over the solution's scale
     rate = max(np.abs(np.linalg.solve(d.G, h - dG @ L)).max() / np.abs(L).max()
                for h, L in zip(dH, d.L))
     assert rate * np.abs(d.G).max() > 1e-4

@@ -76,11 +76,14 @@ def test_the_soft_form_has_zero_slack_where_the_hard_form_is_feasible(lyapunov):
 
 
 def test_where_the_limit_cannot_hold_the_hard_form_fails_and_the_soft_form_relaxes():
-    """A stroke of 3 cm moving at 1 m/s against a 1 cm limit: no gain keeps it."""
+    """A stroke of 3 cm moving at 1 m/s against a 1 cm limit: no gain keeps it. Solved with
+    the scenarios' solver, the interior-point method, whose answer is the central point
+    whatever the CPU: Clarabel ends this soft problem "NumericalError" on one CPU (AMD EPYC)
+    and solved on another (Intel), so its outcome is no property of the method."""
     x = np.array([0.0, -1.0, 0.03, 1.0]) / SX
-    hard = mpc(0.01).solve(x)
+    hard = mpc(0.01, solver="ipm").solve(x)
     assert hard.status == "infeasible" and not hard.certified
-    soft = mpc(0.01, soft=True).solve(x)
+    soft = mpc(0.01, soft=True, solver="ipm").solve(x)
     assert soft.certified and soft.slack > 0.005
 
 
@@ -114,7 +117,7 @@ def test_small_bump_keeps_the_stroke_inside_the_limit_at_every_sample(tmp_path):
 
 
 def test_stroke_and_output_constraint_settings_are_checked():
-    from orftpc_cosim.blocks.settings import ORFTPCSettings
+    from orftpc_cosim.control.settings import ORFTPCSettings
 
     s = ORFTPCSettings(stroke_limit=0.04, output_constraints=[{"state": "x1", "limit": 0.02},
                                                               {"row": [0, 1, 0, 0],

@@ -46,12 +46,19 @@ Hessian is conditioned; measured between two OpenBLAS kernels on the paper scena
 gains moved by 1.7e-6 (1.3e-4 in the smallest entry) at ``delta = 1e-3`` and by 5e-11
 (8e-10) at 1e-2, for a ``gamma`` 0.07% higher.
 
-The descriptor observer (method.md 4.2) is the exception: its open loop is marginal
-(eigenvalues 0.997) and its barrier is unbounded below (along a direction of ``(P, G, H)``
-the blocks do not bound, ``log det`` grows without end), so the central path has no point to
-select; bounded by ``P, G + G' <= 1e3 I``, data perturbed by 1e-12 still move its gains by
-1e-3: its gain is weakly determined by this LMI. It keeps method.md's form and one Clarabel
-solve, whose status is recorded in :attr:`ObserverDesign.status`, not left to a warning.
+The descriptor observer (method.md 4.2) needs one step more. Its error's fault coordinates
+``E2 e`` are never excited (``E2 T1 = 0``, ``E2 Abar = 0``), so from a zero error the state
+error evolves with the open-loop ``A`` and ``e = T1 e_x`` whatever ``L`` is: the transfer
+from ``v`` to ``z`` does not depend on the gain, and neither does the least ``gamma``. The
+LMI of 5.1 then leaves ``L`` free on its optimum's face, and worse, its barrier is unbounded
+below (a direction ``dP = dG = E2' z z' E2`` that every block allows for ever), so no point
+of it can be selected: Clarabel's moved by 1.2e-4 with the CPU. Its gain is taken as the one
+the criterion cannot improve on and nothing else determines, ``L = 0``: the least gain, and
+deadbeat (``E2 e`` vanishes after one sample); the observer is then the model simulation that
+method.md 4.2 shows it to be, ``x_hat(k+1) = A x_hat + B u (+ D w)``, ``f_hat = y_f - C
+x_hat``. Its certificate is that of the state error, ``e_x(k+1) = A_r e_x + D_r v``, ``z = Cz
+T1 e_x``, selected well-posed as above (:func:`descriptor_gains`); the full LMI's least
+``gamma`` at ``L = 0`` equals its least over every gain (tested).
 
 Strict inequalities are imposed with a margin: ``P_r >= eps I`` and each block ``<= -eps I``.
 After solving, the certificate is re-checked with the numerical values (largest eigenvalue of
@@ -90,7 +97,8 @@ class ObserverDesign:
         ``-max`` eigenvalue over every certificate block (> 0 means certified).
     P, G, H : ndarray
         The certificate, in method.md 5.1's variables (``-mu I`` and ``-I`` on the
-        diagonal, ``mu = gamma^2``) whichever form was solved.
+        diagonal, ``mu = gamma^2``) whichever form was solved; the descriptor observer's is
+        that of its state error (:func:`descriptor_gains`).
     status : str
         ``"optimal"`` for a well-posed selection; Clarabel's status for method.md's form
         (``delta=None``).
@@ -151,9 +159,8 @@ def observer_gains(A: Sequence, C, B: Sequence, Cz, Dv=None, decay: float = 1.0,
     delta : float or None
         Relative suboptimality in ``gamma`` of the selected point
         (:func:`~orftpc_cosim.sdp.solve_well_posed`). ``None``: method.md's form, one
-        Clarabel solve of the least ``mu``, its status recorded (the descriptor observer's
-        marginal LMI: neither Clarabel nor the selection solves the linear form there, see
-        the module docstring).
+        Clarabel solve of the least ``mu``, its status recorded (a point of the optimum's
+        face, which moves with the CPU: the reference the selection is compared with).
 
     Returns
     -------
@@ -222,6 +229,32 @@ def observer_gains(A: Sequence, C, B: Sequence, Cz, Dv=None, decay: float = 1.0,
                           P=[gv * p for p in Pv], G=gv * Gv, H=[gv * h for h in Hv],
                           status=status,
                           gamma_lower=lower)
+
+
+def descriptor_gains(model: LPVModel, Bd: Sequence, Cz, hint: str = "") -> ObserverDesign:
+    r"""The descriptor observer's gains ``L_r = 0`` and their certificate (module docstring):
+    the bounded-real LMI of the state error ``e_x(k+1) = A_r e_x + Bd_r v``, ``z = Cz T1
+    e_x`` (``e = T1 e_x`` for every gain), selected by :func:`~orftpc_cosim.sdp.
+    solve_well_posed` at ``OBSERVER_DELTA``.
+
+    Parameters
+    ----------
+    model : LPVModel
+        The plant model, its ``C`` the sensors.
+    Bd : sequence of ndarray, shape (nx, nv)
+        Disturbance input per vertex (the road, weighted).
+    Cz : ndarray, shape (nz, nx + ny)
+        Performance output on the augmented error ``e``.
+    hint : str
+        Likely cause to state when infeasible.
+    """
+    nx, ny = model.nx, model.ny
+    T1 = descriptor_matrices(model.C)["T1"]
+    state = observer_gains(list(model.A), np.zeros((ny, nx)), Bd, np.asarray(Cz) @ T1,
+                           name="descriptor observer", hint=hint)
+    return ObserverDesign(L=[np.zeros((nx + ny, ny)) for _ in model.A], gamma=state.gamma,
+                          margin=state.margin, P=state.P, G=state.G, H=state.H,
+                          status=state.status, gamma_lower=state.gamma_lower)
 
 
 def _least_mu(mu: cp.Variable, cons: list, name: str, hint: str) -> str:
@@ -321,15 +354,11 @@ def design_observer(model: LPVModel, observer: str, weights: ObserverWeights) ->
     Cz_fault = weights.fault_error * np.hstack([np.zeros((ny, nx)), np.eye(ny)])
     Cz = np.vstack([Cz_state, Cz_fault]) if weights.fault_error > 0 else Cz_state
     if observer == "descriptor":
-        dm = descriptor_matrices(model.C)
-        Ab = [dm["T1"] @ np.hstack([a, np.zeros((nx, ny))]) for a in model.A]
-        Bd = [weights.road * dm["T1"] @ d for d in model.D]
         stable = common_lyapunov_exists(model.A)
         hint = ("" if stable else "Likely cause: the open-loop polytope is not quadratically "
                 "stable, and the descriptor observer's state error evolves with the open-loop A "
                 "(method.md 4.2); lower Ns or beta.")
-        return observer_gains(Ab, dm["E2"], Bd, Cz, decay=1.0, name="descriptor observer",
-                              hint=hint, delta=None)
+        return descriptor_gains(model, [weights.road * d for d in model.D], Cz, hint)
     aug = dynamic_fault_matrices(model)
     nw = model.D[0].shape[1]
     inc = np.atleast_1d(np.asarray(weights.fault_increment, float))
