@@ -42,7 +42,7 @@ _WHERE = {
     "MPCSolution": "orftpc_cosim.control.online",
     "Noise": "orftpc_cosim.blocks.faults",
     "ORFTPCController": "orftpc_cosim.blocks.controller",
-    "ORFTPCSettings": "orftpc_cosim.blocks.settings",
+    "ORFTPCSettings": "orftpc_cosim.control.settings",
     "Observer": "orftpc_cosim.estimation.base",
     "ObserverDesign": "orftpc_cosim.estimation.design",
     "ObserverWeights": "orftpc_cosim.estimation.design",

@@ -116,7 +116,7 @@ def test_iso8608_psd_matches_the_class_in_its_band():
 def test_a_design_is_made_once_per_process_and_copied_for_each_use():
     """A campaign's points share their controller's design: equal inputs build once, each
     caller gets its own copy; other inputs build again."""
-    from orftpc_cosim.blocks.controller import designed
+    from orftpc_cosim.control.orftpc import designed
 
     calls = []
 

@@ -132,7 +132,7 @@ def test_the_host_needs_numba_only_with_the_interior_point_solver():
     from dataclasses import replace
 
     from orftpc_cosim.app.export import host_needs
-    from orftpc_cosim.blocks.settings import ORFTPCSettings
+    from orftpc_cosim.control.settings import ORFTPCSettings
 
     online = ORFTPCSettings(mpc="online", solver="clarabel")
     assert host_needs(online) == "numpy, scipy, cvxpy and clarabel"

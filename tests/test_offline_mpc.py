@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are, sqrtm
 
-from orftpc_cosim.blocks.settings import ORFTPCSettings
 from orftpc_cosim.control.offline import OfflineRobustMPC, geometric_states
 from orftpc_cosim.control.online import RobustMPC
+from orftpc_cosim.control.settings import ORFTPCSettings
 from orftpc_cosim.errors import DimensionError, InfeasibleLMIError, SettingError
 
 #: Kothare et al. (1996) example 1: A = [[1, 0.1], [0, 1 - 0.1 K]], K in [0.1, 10].

@@ -188,7 +188,7 @@ def _block_fmu(name: str, slave, sensors: list[str], sample: float | None, fmi: 
     """Build the block FMU of slave ``name`` into ``out``."""
     model = FMU_NAMES[name]
     variables = _variables(name, slave, sensors)
-    needs = host_needs(getattr(slave, "s", None))
+    needs = host_needs(getattr(getattr(slave, "controller", None), "settings", None))
     spec = dict(model_name=model, description=f"{about}: {name}; runs in the host's Python, "
                 f"which needs {needs}", version=version(), sources=sources_digest(),
                 slave=slave, sample=sample, variables=variables)

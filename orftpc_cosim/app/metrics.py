@@ -11,8 +11,14 @@ For a trace with the plant's ``x1`` (tire deflection), ``x3`` (suspension deflec
 
 from __future__ import annotations
 
+from collections import Counter
+from collections.abc import Sequence
+
 import numpy as np
 import pandas as pd
+
+from orftpc_cosim.control.orftpc import Diagnostics
+from orftpc_cosim.control.solution import SOLVE_PATHS, STATUS_CODES
 
 #: The paper's Table 2: signal -> ((passive max, passive rms), (active max, active rms)).
 PAPER_TABLE2 = {
@@ -83,3 +89,35 @@ def table2(metrics: dict[str, dict], reference: str = "passive") -> str:
         lines.append(f"{label:<28}{am:9.3f}{ar:9.3f}{dm:10.4f}{dr:10.4f}{tm:10.4f}{tr:11.3e}"
                      f"{change:>10}{'':>8}{'':>6}")
     return "\n".join(lines)
+
+
+def controller_metrics(diagnostics: Sequence[Diagnostics], paths: bool,
+                       slack: bool) -> dict[str, object]:
+    """What a run reports of its ORFTPC controller, from every sample's diagnostics: the
+    count of each MPC status, the samples the MPC's clipping changed, the median and 95th
+    percentile of the solve time [ms]; with ``paths`` the count of each solve that gave a
+    gain, with ``slack`` the samples whose certified output bound lies beyond its limit and
+    the largest excess.
+
+    Parameters
+    ----------
+    diagnostics : sequence of Diagnostics
+        One per sample, in order.
+    paths, slack : bool
+        Whether to report the solve paths and the output slack.
+    """
+    statuses = Counter(d.status for d in diagnostics)
+    times = np.array([d.solve_time for d in diagnostics])
+    out: dict[str, object] = {
+        "mpc_status_counts": {s: statuses[s] for s in STATUS_CODES},
+        "mpc_clipped": sum(d.clipped for d in diagnostics),
+        "solve_time_median_ms": float(np.median(times) * 1e3),
+        "solve_time_p95_ms": float(np.percentile(times, 95) * 1e3)}
+    if paths:
+        solved = Counter(d.path for d in diagnostics)
+        out["mpc_solver_paths"] = {p: solved[p] for p in SOLVE_PATHS}
+    if slack:
+        s = np.array([d.slack for d in diagnostics])
+        out.update(output_slack_samples=int(np.sum(s > 0)),
+                   output_slack_max=float(s.max(initial=0.0)))
+    return out

@@ -19,11 +19,12 @@ from fmu_models import cached_fmu
 from master import MasterError, Settings, System, load_fmu, run
 from master.interrupt import check
 from master.trace import TraceWriter
-from orftpc_cosim.app.metrics import compute_metrics
+from orftpc_cosim.app.metrics import compute_metrics, controller_metrics
 from orftpc_cosim.app.scenario import BUILTIN_PLANTS, Scenario, Variant
 from orftpc_cosim.blocks.controller import ORFTPCController, Passive, StateFeedbackLQR
 from orftpc_cosim.blocks.faults import FaultBlock
 from orftpc_cosim.blocks.roads import RoadBlock
+from orftpc_cosim.control.orftpc import design_controller
 from orftpc_cosim.errors import OrftpcError, ScenarioError
 from orftpc_cosim.model.lpv import QUARTER_CAR_SX, quarter_car_lpv
 from orftpc_cosim.model.quarter_car import STATE_NAMES
@@ -60,7 +61,10 @@ def build_controller(scn: Scenario, v: Variant):
     if v.controller == "lqr":
         norm = model.normalized(QUARTER_CAR_SX, [v.settings.umax], [1.0], [1.0] * model.ny)
         return StateFeedbackLQR("controller", norm, v.settings.Q, v.settings.R, v.settings.umax)
-    return ORFTPCController("controller", model, v.settings)
+    s = v.settings
+    return ORFTPCController("controller", design_controller(model, s), preview=s.preview,
+                            constrained=bool(s.output_rows()),
+                            solver_path=s.mpc == "online" and s.solver == "ipm")
 
 
 def build_system(scn: Scenario, v: Variant, base: Path) -> System:
@@ -219,19 +223,12 @@ def run_scenario(scn: Scenario, out: Path | None, base: Path, progress=None,
                  wall_time_s={k: round(t, 4) for k, t in result.wall_time.items()})
         if v.controller == "orftpc":
             ctrl = system.components["controller"]
-            st = np.asarray(ctrl.solve_times)
-            m.update(mpc_status_counts=ctrl.counts, observer=v.settings.observer,
-                     mpc=v.settings.mpc, mpc_clipped=int(ctrl.mpc.clipped),
-                     solve_time_median_ms=float(np.median(st) * 1e3),
-                     solve_time_p95_ms=float(np.percentile(st, 95) * 1e3))
-            if ctrl.solver_path:
-                m.update(mpc_solver_paths=dict(ctrl.mpc.paths))
-            if ctrl.design is not None:
-                m.update(observer_gamma=ctrl.design.gamma, observer_margin=ctrl.design.margin)
-            if ctrl.constrained:
-                slack = np.asarray(ctrl.slacks)
-                m.update(output_slack_samples=int(np.sum(slack > 0)),
-                         output_slack_max=float(slack.max(initial=0.0)))
+            m.update(observer=v.settings.observer, mpc=v.settings.mpc,
+                     **controller_metrics(ctrl.diagnostics, "mpc_solver" in ctrl.outputs,
+                                          "output_slack" in ctrl.outputs))
+            record = ctrl.controller.observer_record
+            if record is not None:
+                m.update(observer_gamma=record.gamma, observer_margin=record.margin)
         res.metrics[v.name] = m
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)

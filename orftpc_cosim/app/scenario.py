@@ -16,7 +16,7 @@ from pathlib import Path
 
 from orftpc_cosim.blocks.faults import FAULT_KINDS, Fault, fault_fields
 from orftpc_cosim.blocks.roads import ISO8608, Bump, PaperFormula, Road, Sine
-from orftpc_cosim.blocks.settings import ORFTPCSettings
+from orftpc_cosim.control.settings import ORFTPCSettings
 from orftpc_cosim.errors import ScenarioError
 from orftpc_cosim.model.quarter_car import STATE_NAMES, QuarterCarParameters
 

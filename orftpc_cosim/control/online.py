@@ -307,7 +307,7 @@ class RobustMPC:
         fallbacks; :attr:`paths` counts which gave each gain), compiled with numba when the
         MPC is built (from numba's on-disk cache after the first time on a machine). Design
         solves (:meth:`design`) use :func:`~orftpc_cosim.sdp.solve_well_posed`. The
-        scenarios' default is ``"ipm"`` (:class:`~orftpc_cosim.blocks.settings.
+        scenarios' default is ``"ipm"`` (:class:`~orftpc_cosim.control.settings.
         ORFTPCSettings`); this class keeps ``"clarabel"``, which ``fast=False`` needs.
     ipm_options : dict, optional
         Keyword arguments of :class:`~orftpc_cosim.control.ipm.InteriorPoint`.
