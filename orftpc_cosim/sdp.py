@@ -45,6 +45,7 @@ form of ``log det`` stalls). Failures are refused with
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import clarabel
 import cvxpy as cp
@@ -185,8 +186,19 @@ class _Cone:
                  + sum(2.0 * np.sum(np.log(np.diag(f))) for f in L))
 
 
-def _newton(c: np.ndarray, A: np.ndarray, b: np.ndarray, cone: _Cone, blocks: list,
-            x: np.ndarray, inv_tau: float, tol: float) -> tuple[np.ndarray, int]:
+class _Barrier(NamedTuple):
+    """A barrier problem's data: ``c``, the map ``A`` and ``b`` of ``s = b - A x``, the cone
+    and each PSD block's slices of ``A`` (``(nvar, n, n)``)."""
+
+    c: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+    cone: _Cone
+    blocks: list
+
+
+def _newton(problem: _Barrier, x: np.ndarray, inv_tau: float,
+            tol: float) -> tuple[np.ndarray, int]:
     r"""Minimize ``phi(x) = c^T x / tau - log det(b - A x)`` (the cone's barrier) by damped
     Newton steps from the interior point ``x``.
 
@@ -201,6 +213,7 @@ def _newton(c: np.ndarray, A: np.ndarray, b: np.ndarray, cone: _Cone, blocks: li
     (relative to ``|phi|``), or when no step decreases ``phi`` any more and ``lambda^2``
     is below :data:`STALL_TOL` (the accuracy the Newton system reaches).
     """
+    c, A, b, cone, blocks = problem
     m0 = cone.nonneg
     dec = np.inf
     for step in range(1, MAX_NEWTON + 1):
@@ -318,7 +331,7 @@ def solve_well_posed(objective: cp.Expression, constraints: list, name: str,
     for solves in range(1, MAX_BARRIER + 1):
         try:
             final = tau <= 1.01 * delta * float(c @ y) / cone.nu  # at the fixed point
-            y, k = _newton(c, A, b, cone, blocks, y, 1.0 / tau,
+            y, k = _newton(_Barrier(c, A, b, cone, blocks), y, 1.0 / tau,
                            NEWTON_TOL if final else CENTERING_TOL)
         except InfeasibleLMIError as exc:
             raise InfeasibleLMIError(f"{name} (central-path selection): {exc}") from None

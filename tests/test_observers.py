@@ -280,8 +280,8 @@ def _recession(A, C, B, Dv, Cz, decay):
     blocks = []
     for r in range(len(A)):
         for j in range(len(A)):
-            M = design._blocks(A, B, C, Dv, np.zeros_like(Cz), decay, dP, dG, dH, 0.0, r, j,
-                               cp)
+            M = design._blocks(cp, design.ErrorSystem(A, B, C, Dv, np.zeros_like(Cz), decay),
+                               design.Certificate(dP, dG, dH, 0.0), r, j)
             blocks.append(0.5 * (M + M.T))
             cons.append(blocks[-1] << 0)
     prob = cp.Problem(cp.Minimize(sum(cp.trace(M) for M in blocks)), cons)
@@ -307,8 +307,9 @@ def test_the_descriptor_lmi_leaves_its_gain_free_along_a_recession_direction():
     value, dP, dG, dH = _recession(A, dm["E2"], B, Dv, Cz, 1.0)
     assert value < -1.0
     assert min(np.linalg.eigvalsh(p).min() for p in dP) > -1e-6
-    linear = [design._blocks(A, B, dm["E2"], Dv, np.zeros_like(Cz), 1.0, dP, dG, dH, 0.0, r,
-                             j, np) for r in range(2) for j in range(2)]
+    system = design.ErrorSystem(A, B, dm["E2"], Dv, np.zeros_like(Cz), 1.0)
+    linear = [design._blocks(np, system, design.Certificate(dP, dG, dH, 0.0), r, j)
+              for r in range(2) for j in range(2)]
     assert max(np.linalg.eigvalsh(0.5 * (M + M.T)).max() for M in linear) < 1e-6
     d = observer_gains(A, dm["E2"], B, Cz, delta=None)
     # dL/dt = G^-1 (dH - dG L) at the LMI's point, over the solution's scale

@@ -26,8 +26,8 @@ CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_
           "Int64": ctypes.c_int64, "UInt64": ctypes.c_uint64, "Clock": ctypes.c_bool}
 
 
-def accessor(fmu, prefix: str, suffix: str, vrs: list[int], n: int, write: bool,
-             n_values: bool, label: str) -> Callable:
+def accessor(fmu, prefix: str, suffix: str, vrs: list[int], n: int, *, write: bool = False,
+             n_values: bool = False, label: str = "") -> Callable:
     """A reader ``read() -> list`` or a writer ``write(values, slots)`` for one accessor.
 
     Parameters
@@ -55,7 +55,7 @@ def accessor(fmu, prefix: str, suffix: str, vrs: list[int], n: int, write: bool,
     name = f"{prefix}{'Set' if write else 'Get'}{suffix}"
     extra = (ctypes.c_size_t(n),) if n_values else ()
     if suffix == "Binary":
-        return _binary(fmu, name, comp, vr, nvr, n, write)
+        return _binary(fmu, name, (comp, vr, nvr), n, write=write)
     ctype = ctypes.c_bool if (prefix, suffix) == ("fmi3", "Boolean") else CTYPES[suffix]
     buf = (ctype * n)()
     call = bound(fmu, name, comp, vr, nvr, buf, *extra)
@@ -126,7 +126,8 @@ def bound(fmu, name: str, *args) -> Callable[[], int]:
     return call
 
 
-def _binary(fmu, name: str, comp, vr, nvr, n: int, write: bool) -> Callable:
+def _binary(fmu, name: str, refs: tuple, n: int, *, write: bool = False) -> Callable:
+    comp, vr, nvr = refs
     ptrs = (ctypes.POINTER(ctypes.c_uint8) * n)()
     sizes = (ctypes.c_size_t * n)()
     call = bound(fmu, name, comp, vr, nvr, sizes, ptrs, ctypes.c_size_t(n))

@@ -65,7 +65,7 @@ class FMI2Component(FMUComponent):
         self._call("fmi2ExitInitializationMode", self._slave.exitInitializationMode)
 
     def _accessor(self, suffix, vrs, n, write):
-        return accessor(self._slave, "fmi2", suffix, vrs, n, write, n_values=False,
+        return accessor(self._slave, "fmi2", suffix, vrs, n, write=write, n_values=False,
                         label=self.name)
 
 

@@ -38,7 +38,7 @@ class FMI3Component(FMUComponent):
         self._call("fmi3ExitInitializationMode", self._slave.exitInitializationMode)
 
     def _accessor(self, suffix, vrs, n, write):
-        return accessor(self._slave, "fmi3", suffix, vrs, n, write, n_values=True,
+        return accessor(self._slave, "fmi3", suffix, vrs, n, write=write, n_values=True,
                         label=self.name)
 
 

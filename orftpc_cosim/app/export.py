@@ -183,8 +183,8 @@ def host_needs(settings) -> str:
     return "numpy, scipy, cvxpy and clarabel"
 
 
-def _block_fmu(name: str, slave, sensors: list[str], sample: float | None, fmi: int,
-               about: str, out: Path) -> Path:
+def _block_fmu(name: str, slave, sensors: list[str], sample: float | None, out: Path, *,
+               fmi: int = 2, about: str = "") -> Path:
     """Build the block FMU of slave ``name`` into ``out``."""
     model = FMU_NAMES[name]
     variables = _variables(name, slave, sensors)
@@ -309,7 +309,8 @@ def export_variant(scn: Scenario, base: Path, variant: str, out: str | Path, fmi
                 files[name] = _plant_fmu(scn, base, about, folder).name
             else:
                 sample = scn.Ts if name == "controller" else None
-                files[name] = _block_fmu(name, comp, v.sensors, sample, fmi, about, folder).name
+                files[name] = _block_fmu(name, comp, v.sensors, sample, folder, fmi=fmi,
+                                         about=about).name
         system_file = _system_file(scn, system, files, folder)
         export_ssp(system_file, folder / "system.ssp")
     return folder

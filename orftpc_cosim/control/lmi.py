@@ -53,46 +53,58 @@ the parameter-dependent ``M_r``.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
-import cvxpy as cp
 import numpy as np
 
+from orftpc_cosim.control.problem import MPCProblem
+from orftpc_cosim.control.solution import Candidate
 
-def mpc_lmis(lib, d_col, g, X, XX, Y, M: Sequence, Z, A: Sequence, B: Sequence,
-             D: Sequence, Qh: np.ndarray, Rh: np.ndarray, mu_d: float | None, dscale,
-             common: bool, Cz: np.ndarray | None = None, Zo=None, uscale=1.0) -> list:
-    r"""The LMI matrices of the module docstring, in the order: for every ``r`` the state and
-    the input LMI, then for every ``(r, j)`` the cost LMI, then for every ``r`` the output
-    LMI (with ``Cz``).
 
-    Parameters
+class LMIVariables(NamedTuple):
+    """The decision matrices the LMIs are written in: cvxpy expressions (the program) or
+    arrays (the certificate).
+
+    Attributes
     ----------
-    lib : module
-        ``cvxpy`` (then the arguments are expressions) or ``numpy`` (arrays).
-    d_col : expression or ndarray, shape (nx, 1)
-        The (unit) state as a column.
     g : expression or float
         ``gamma``.
     X, XX, Y, Z : expressions or ndarrays
         ``X`` (nx, nx), ``X + X^T``, ``Y`` (nu, nx), ``Zhat`` (nu, nu).
-    M : sequence of expressions or ndarrays, shape (nx, nx)
+    M : sequence of expressions or ndarrays
         ``M_r`` per vertex (the same matrix repeated with a common Lyapunov matrix).
-    A, B, D : sequence of ndarray
-        Vertex matrices in the LMIs' coordinates; ``D`` empty without a disturbance row.
-    Qh, Rh : ndarray
-        ``Q^{1/2}``, ``R^{1/2}``.
-    mu_d : float or None
-        Disturbance weight.
-    dscale : expression or float
-        Factor on ``D_r`` (``1/s`` of the rescaling).
-    common : bool
-        One cost LMI per ``r`` (``M_j = X`` for every ``j``).
-    Cz : ndarray, shape (nz, nx), optional
-        Constrained outputs; none without.
-    Zo : expression or ndarray, shape (nz, nz), optional
-        The output bound matrix ``Z_o``.
+    Zo : expression or ndarray or None
+        The output bound matrix ``Z_o`` (with constrained outputs).
+    """
+
+    g: object
+    X: object
+    XX: object
+    Y: object
+    M: Sequence
+    Z: object
+    Zo: object = None
+
+
+def mpc_lmis(lib, p: MPCProblem, v: LMIVariables, d_col, uscale=1.0, dscale=1.0) -> list:
+    r"""The LMI matrices of the module docstring, in the order: for every ``r`` the state and
+    the input LMI, then for every ``(r, j)`` the cost LMI, then for every ``r`` the output
+    LMI (with constrained outputs).
+
+    Parameters
+    ----------
+    lib : module
+        ``cvxpy`` (then the variables are expressions) or ``numpy`` (arrays).
+    p : MPCProblem
+        The problem's data (vertices, weights, outputs).
+    v : LMIVariables
+        The decision matrices.
+    d_col : expression or ndarray, shape (nx, 1)
+        The (unit) state as a column.
     uscale : expression or float
         ``s`` of the input LMI (the state's norm).
+    dscale : expression or float
+        Factor on ``D_r`` (``1/s`` of the rescaling).
 
     Returns
     -------
@@ -100,7 +112,9 @@ def mpc_lmis(lib, d_col, g, X, XX, Y, M: Sequence, Z, A: Sequence, B: Sequence,
         ``kind`` is ``"state"``, ``"input"``, ``"cost"`` or ``"output"``; cost and output
         matrices are not yet symmetrized (the caller uses ``0.5 (M + M^T)``).
     """
-    block = cp.bmat if lib is cp else _assemble
+    A, B, D, Qh, Rh, common = p.A, p.B, p.D, p.Qh, p.Rh, p.common
+    g, X, XX, Y, M, Z = v.g, v.X, v.XX, v.Y, v.M, v.Z
+    block = _assemble if lib is np else lib.bmat
     nx, nr = A[0].shape[0], len(A)
     nq, nrr = Qh.shape[0], Rh.shape[0]
     zeros = np.zeros
@@ -119,7 +133,7 @@ def mpc_lmis(lib, d_col, g, X, XX, Y, M: Sequence, Z, A: Sequence, B: Sequence,
                 Dr = dscale * D[r]
                 rows = [
                     [XX - M[r], zeros((nx, nw)), AXBY.T, QX.T, RY.T],
-                    [zeros((nw, nx)), mu_d * np.eye(nw), Dr.T, zeros((nw, nq)),
+                    [zeros((nw, nx)), p.mu_d * np.eye(nw), Dr.T, zeros((nw, nq)),
                      zeros((nw, nrr))],
                     [AXBY, Dr, M[j], zeros((nx, nq)), zeros((nx, nrr))],
                     [QX, zeros((nq, nw)), zeros((nq, nx)), gq, zeros((nq, nrr))],
@@ -133,10 +147,10 @@ def mpc_lmis(lib, d_col, g, X, XX, Y, M: Sequence, Z, A: Sequence, B: Sequence,
             out.append(("cost", block(rows)))
             if common:
                 break
-    if Cz is not None and len(Cz):
+    if p.nz:
         for r in range(nr):
-            CAXBY = Cz @ (A[r] @ X + B[r] @ Y)
-            out.append(("output", block([[XX - M[r], CAXBY.T], [CAXBY, Zo]])))
+            CAXBY = p.Cz @ (A[r] @ X + B[r] @ Y)
+            out.append(("output", block([[XX - M[r], CAXBY.T], [CAXBY, v.Zo]])))
     return out
 
 
@@ -156,35 +170,33 @@ def _assemble(rows: list) -> np.ndarray:
     return out
 
 
-def certificate_margin(d, g, X, Y, M: Sequence, Z, A, B, D, Qh, Rh, mu_d, ubound: float,
-                       dscale: float, common: bool, Cz: np.ndarray | None = None, Zo=None,
-                       zbound=None, uscale: float = 1.0) -> float:
-    """Smallest eigenvalue over every LMI of :func:`mpc_lmis` at a candidate solution, and
-    the smallest of ``ubound - Zhat_ii``, ``zbound_j - (Z_o)_jj`` and ``gamma``: absolute (in
-    the units of the problem scaled to the unit state), so the candidate satisfies the LMIs
-    when it is ``>= 0``.
+def certificate_margin(p: MPCProblem, c: Candidate, d: np.ndarray, s: float,
+                       zbound: np.ndarray | None = None) -> float:
+    """Smallest eigenvalue over every LMI of :func:`mpc_lmis` at a candidate of the problem
+    scaled to the unit state, and the smallest of ``1 - Zhat_ii``, ``zbound_j - (Z_o)_jj``
+    and ``gamma``: absolute (in the units of the scaled problem), so the candidate satisfies
+    the LMIs when it is ``>= 0``. Independent of the solver that found the candidate.
 
     Parameters
     ----------
+    p : MPCProblem
+        The problem.
+    c : Candidate
+        The candidate (``M`` one matrix with a common Lyapunov matrix).
     d : ndarray, shape (nx,)
         Unit state.
-    g, X, Y, M, Z
-        The candidate: gamma, X, Y, M_r per vertex, Zhat.
-    A, B, D, Qh, Rh, mu_d, dscale, common, uscale
-        As :func:`mpc_lmis`.
-    ubound : float
-        Bound on ``Zhat_ii``.
-    Cz, Zo : ndarray, optional
-        Constrained outputs and the output bound matrix of the candidate.
+    s : float
+        The state's norm (the input LMI's ``s``, ``D_r / s``).
     zbound : ndarray, optional
         Bound on each ``(Z_o)_jj`` (with the slack of the soft form added).
     """
-    worst = min(ubound - float(np.max(np.diag(Z))), g)
-    if Cz is not None and len(Cz):
-        worst = min(worst, float(np.min(np.asarray(zbound, float) - np.diag(Zo))))
+    worst = min(1.0 - float(np.max(np.diag(c.Z))), c.gamma)
+    if p.nz:
+        worst = min(worst, float(np.min(np.asarray(zbound, float) - np.diag(c.Zo))))
+    M = c.M * len(p.A) if p.common else c.M
+    v = LMIVariables(c.gamma, c.X, c.X + c.X.T, c.Y, M, c.Z, c.Zo)
     by_size: dict[int, list] = {}
-    for _, m in mpc_lmis(np, d[:, None], g, X, X + X.T, Y, M, Z, A, B, D, Qh, Rh, mu_d,
-                         dscale, common, Cz, Zo, uscale):
+    for _, m in mpc_lmis(np, p, v, d[:, None], uscale=s, dscale=1.0 / s):
         by_size.setdefault(m.shape[0], []).append(0.5 * (m + m.T))
     for ms in by_size.values():  # one batched eigenvalue call per size
         worst = min(worst, float(np.min(np.linalg.eigvalsh(np.stack(ms))[:, 0])))

@@ -19,6 +19,47 @@ SOLVE_PATHS = {"ipm": 1, "ipm-cold": 2, "clarabel": 3}
 
 
 @dataclass
+class Candidate:
+    """A solver's answer for the scaled problem, before the certificate check.
+
+    Attributes
+    ----------
+    outcome : str
+        ``"solved"``, ``"inaccurate"`` (Clarabel's "almost solved"), ``"infeasible"`` or
+        ``"stall"`` (anything else: iteration limit, numerical trouble).
+    gamma : float
+        Scaled cost bound.
+    X, Y, Z : ndarray or None
+        The decision matrices (``None`` when the solver returned nothing); ``Z`` is
+        ``Zhat`` of the input LMI.
+    M : list of ndarray
+        ``M_r`` (one matrix with a common Lyapunov matrix).
+    solver_time : float
+        The solvers' own time [s].
+    iterations : int
+        Their iterations.
+    Zo : ndarray or None
+        Output bound matrix (with output constraints).
+    sigma : ndarray or None
+        Slack of the soft output bounds.
+    path : str
+        Which solve gave it: ``"ipm"`` (warm-started), ``"ipm-cold"`` or ``"clarabel"``.
+    """
+
+    outcome: str
+    gamma: float
+    X: np.ndarray | None
+    Y: np.ndarray | None
+    M: list
+    Z: np.ndarray | None
+    solver_time: float = 0.0
+    iterations: int = 0
+    Zo: np.ndarray | None = None
+    sigma: np.ndarray | None = None
+    path: str = "clarabel"
+
+
+@dataclass
 class MPCSolution:
     """One sample of :meth:`RobustMPC.solve`.
 

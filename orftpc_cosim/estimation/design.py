@@ -70,6 +70,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cvxpy as cp
 import numpy as np
@@ -117,9 +118,34 @@ class ObserverDesign:
     gamma_lower: float = float("nan")
 
 
-def _blocks(A, B, C, Dv, Cz, lam, P, G, H, gamma, r, j, lib, squared=False):
+class ErrorSystem(NamedTuple):
+    """The error system of the module docstring: vertices ``A_r``, ``B_r``, the output the
+    gain multiplies ``C``, the noise into it ``Dv``, the performance output ``Cz``, the decay
+    bound ``lam``."""
+
+    A: list
+    B: list
+    C: np.ndarray
+    Dv: np.ndarray
+    Cz: np.ndarray
+    lam: float
+
+
+class Certificate(NamedTuple):
+    """The bounded-real LMI's variables: ``P_r``, ``G``, ``H_r``, ``gamma`` (expressions or
+    arrays)."""
+
+    P: list
+    G: object
+    H: list
+    gamma: object
+
+
+def _blocks(lib, e: ErrorSystem, v: Certificate, r: int, j: int, squared: bool = False):
     """The (r, j) certificate block, for cvxpy expressions (lib=cp) or arrays (lib=np);
     ``squared``: method.md's form, ``gamma`` standing for ``mu`` and ``-I`` last."""
+    A, B, C, Dv, Cz, lam = e
+    P, G, H, gamma = v
     n, nv, nz = A[r].shape[0], B[r].shape[1], Cz.shape[0]
     Z = np.zeros
     rows = [
@@ -190,6 +216,7 @@ def observer_gains(A: Sequence, C, B: Sequence, Cz, Dv=None, decay: float = 1.0,
     if not 0 < decay <= 1:
         raise SettingError(f"{name}: decay rate {decay} must be in (0, 1]")
     nr = len(A)
+    system = ErrorSystem(A, B, C, Dv, Cz, decay)
     Psym = [SymmetricVariable(n) for _ in range(nr)]
     P = [p.expr for p in Psym]
     G = cp.Variable((n, n))
@@ -198,7 +225,7 @@ def observer_gains(A: Sequence, C, B: Sequence, Cz, Dv=None, decay: float = 1.0,
     cons = [p >> eps * np.eye(n) for p in P]
     for r in range(nr):
         for j in range(nr):
-            M = _blocks(A, B, C, Dv, Cz, decay, P, G, H, gamma, r, j, cp, delta is None)
+            M = _blocks(cp, system, Certificate(P, G, H, gamma), r, j, delta is None)
             cons.append(0.5 * (M + M.T) << -eps * np.eye(M.shape[0]))
     lower = float("nan")
     if delta is None:
@@ -214,7 +241,7 @@ def observer_gains(A: Sequence, C, B: Sequence, Cz, Dv=None, decay: float = 1.0,
     worst = max(float(np.max(np.linalg.eigvalsh(-p))) for p in Pv)
     for r in range(nr):
         for j in range(nr):
-            M = _blocks(A, B, C, Dv, Cz, decay, Pv, Gv, Hv, gv, r, j, np, delta is None)
+            M = _blocks(np, system, Certificate(Pv, Gv, Hv, gv), r, j, delta is None)
             worst = max(worst, float(np.max(np.linalg.eigvalsh(0.5 * (M + M.T)))))
     if worst >= 0:
         raise InfeasibleLMIError(
