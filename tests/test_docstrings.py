@@ -11,23 +11,32 @@ from master.component import Component
 
 
 def public_callables():
+    """``(qualified name, callable, owner)``: every public function, class (its constructor)
+    and method of the package; ``owner`` is a method's class, else ``None``."""
     for info in pkgutil.walk_packages(orftpc_cosim.__path__, "orftpc_cosim."):
         module = importlib.import_module(info.name)
         for name, obj in vars(module).items():
             if name.startswith("_") or getattr(obj, "__module__", None) != module.__name__:
                 continue
             if inspect.isfunction(obj):
-                yield f"{module.__name__}.{name}", obj
+                yield f"{module.__name__}.{name}", obj, None
             elif inspect.isfunction(getattr(obj, "py_func", None)):  # compiled with numba
-                yield f"{module.__name__}.{name}", obj.py_func
+                yield f"{module.__name__}.{name}", obj.py_func, None
             elif inspect.isclass(obj):
-                yield f"{module.__name__}.{name}", obj  # the constructor's parameters
+                yield f"{module.__name__}.{name}", obj, None  # the constructor's parameters
                 for mname, meth in vars(obj).items():
                     if mname.startswith("_") or not inspect.isfunction(meth):
                         continue
                     if hasattr(Component, mname):  # the interface's verbs, documented there
                         continue
-                    yield f"{module.__name__}.{name}.{mname}", meth
+                    yield f"{module.__name__}.{name}.{mname}", meth, obj
+
+
+def inherited(owner, name: str) -> set[str]:
+    """The parameters the base classes document for the method ``name`` they define (an
+    override documents only what it adds)."""
+    return set().union(*(documented(inspect.getdoc(vars(base)[name]) or "")
+                         for base in owner.__mro__[1:] if name in vars(base)))
 
 
 def documented(doc: str) -> set[str]:
@@ -65,7 +74,7 @@ def parameters(obj) -> list[str]:
 
 def test_every_public_function_documents_its_parameters():
     missing = []
-    for qualname, obj in public_callables():
+    for qualname, obj, owner in public_callables():
         params = [p for p in parameters(obj) if not p.startswith("_")]
         if inspect.isclass(obj) and (obj.__init__ is object.__init__ or not params):
             continue
@@ -77,6 +86,8 @@ def test_every_public_function_documents_its_parameters():
         if inspect.isclass(obj):  # fields a base class documents
             for base in obj.__mro__[1:]:
                 known |= documented(inspect.getdoc(base) or "") | field_docstrings(base)
+        if owner is not None:
+            known |= inherited(owner, obj.__name__)
         undocumented = [p for p in params if p not in known]
         if undocumented:
             missing.append(f"{qualname}: parameters {undocumented} not documented")

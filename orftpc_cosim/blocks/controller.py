@@ -150,7 +150,7 @@ class ORFTPCController(PythonSlave):
 
     def set_inputs(self, values) -> None:
         """The measurements of a sample: one :meth:`ORFTPC.step`, its outputs held."""
-        super().set_inputs(values)
+        self.u.update(values)
         w = self.u["w"] if self._preview else None
         u, d = self.controller.step(np.array([self.u[n] for n in self._measured], float), w)
         self.diagnostics.append(d)

@@ -114,15 +114,7 @@ class Bias(Fault):
         return [] if self.value is not None else ["fault 'bias' needs a 'value'"]
 
     def apply(self, y: float, t: float) -> float:
-        """``y + value``.
-
-        Parameters
-        ----------
-        y : float
-            The sensor value before this fault.
-        t : float
-            Time [s].
-        """
+        """``y + value``."""
         return y + self.value
 
 
@@ -140,15 +132,7 @@ class Drift(Fault):
     rate: float = 0.0
 
     def apply(self, y: float, t: float) -> float:
-        """``y + rate (t - start)``.
-
-        Parameters
-        ----------
-        y : float
-            The sensor value before this fault.
-        t : float
-            Time [s].
-        """
+        """``y + rate (t - start)``."""
         return y + self.rate * (t - self.start)
 
 
@@ -169,15 +153,7 @@ class Sinusoid(Fault):
     phase: float = 0.0
 
     def apply(self, y: float, t: float) -> float:
-        """``y + amplitude (cos(omega t + phase) + offset)``.
-
-        Parameters
-        ----------
-        y : float
-            The sensor value before this fault.
-        t : float
-            Time [s].
-        """
+        """``y + amplitude (cos(omega t + phase) + offset)``."""
         return y + self.amplitude * (math.cos(self.omega * t + self.phase) + self.offset)
 
 
@@ -195,15 +171,7 @@ class Gain(Fault):
     factor: float = 1.0
 
     def apply(self, y: float, t: float) -> float:
-        """``factor y``.
-
-        Parameters
-        ----------
-        y : float
-            The sensor value before this fault.
-        t : float
-            Time [s].
-        """
+        """``factor y``."""
         return self.factor * y
 
 
@@ -226,15 +194,7 @@ class Stuck(Fault):
         self._held = None
 
     def apply(self, y: float, t: float) -> float:
-        """The held value.
-
-        Parameters
-        ----------
-        y : float
-            The sensor value before this fault.
-        t : float
-            Time [s].
-        """
+        """The held value."""
         if self._held is None:
             self._held = y if self.value is None else self.value
         return self._held
@@ -271,15 +231,7 @@ class Noise(Fault):
         self._rng = self._draw = None
 
     def apply(self, y: float, t: float) -> float:
-        """``y + std n_k`` (the same draw for the same ``t``).
-
-        Parameters
-        ----------
-        y : float
-            The sensor value before this fault.
-        t : float
-            Time [s].
-        """
+        """``y + std n_k`` (the same draw for the same ``t``)."""
         if self._draw is None or self._draw[0] != t:
             if self._rng is None:
                 self._rng = np.random.default_rng(self.seed)
@@ -311,15 +263,7 @@ class Dropout(Fault):
                 f"period {self.period}"]
 
     def apply(self, y: float, t: float) -> float:
-        """``value`` while lost, else ``y``.
-
-        Parameters
-        ----------
-        y : float
-            The sensor value before this fault.
-        t : float
-            Time [s].
-        """
+        """``value`` while lost, else ``y``."""
         phase = math.fmod(t - self.start, self.period)
         lost = phase < self.duration - 1e-12
         return (0.0 if self.value is None else self.value) if lost else y

@@ -53,7 +53,7 @@ class Road(Protocol):
         """
 
 
-class Bump:
+class Bump(Road):
     """Standard bump of height ``amplitude`` [m], length ``length`` [m], at ``speed`` [m/s],
     starting at ``start`` [s].
 
@@ -78,26 +78,14 @@ class Bump:
         self.A, self.l, self.V, self.t0 = amplitude, length, speed, start
 
     def z0(self, t: float) -> float:
-        """Road displacement [m].
-
-        Parameters
-        ----------
-        t : float
-            Time [s].
-        """
+        """Road displacement [m]."""
         s = t - self.t0
         if s <= 0 or s >= self.l / self.V:
             return 0.0
         return 0.5 * self.A * (1.0 - math.cos(2.0 * math.pi * self.V * s / self.l))
 
     def w(self, t: float) -> float:
-        """Road velocity [m/s].
-
-        Parameters
-        ----------
-        t : float
-            Time [s].
-        """
+        """Road velocity [m/s]."""
         s = t - self.t0
         if s <= 0 or s >= self.l / self.V:
             return 0.0
@@ -105,7 +93,7 @@ class Bump:
         return 0.5 * self.A * omega * math.sin(omega * s)
 
 
-class Sine:
+class Sine(Road):
     """``z0 = amplitude sin(2 pi frequency t)``.
 
     Parameters
@@ -122,27 +110,15 @@ class Sine:
         self.A, self.f = amplitude, frequency
 
     def z0(self, t: float) -> float:
-        """Road displacement [m].
-
-        Parameters
-        ----------
-        t : float
-            Time [s].
-        """
+        """Road displacement [m]."""
         return self.A * math.sin(2.0 * math.pi * self.f * t)
 
     def w(self, t: float) -> float:
-        """Road velocity [m/s].
-
-        Parameters
-        ----------
-        t : float
-            Time [s].
-        """
+        """Road velocity [m/s]."""
         return 2.0 * math.pi * self.f * self.A * math.cos(2.0 * math.pi * self.f * t)
 
 
-class PaperFormula:
+class PaperFormula(Road):
     """The paper's printed road velocity ``w(k) = amplitude cos(pi k) sin(0.26 pi k)``, held
     over each sample of length ``Ts``.
 
@@ -160,24 +136,12 @@ class PaperFormula:
         self.Ts, self.A = Ts, amplitude
 
     def w(self, t: float) -> float:
-        """Road velocity of the sample containing ``t`` [m/s].
-
-        Parameters
-        ----------
-        t : float
-            Time [s].
-        """
+        """Road velocity of the sample containing ``t`` [m/s]."""
         k = math.floor(t / self.Ts + 1e-9)
         return self.A * math.cos(math.pi * k) * math.sin(0.26 * math.pi * k)
 
     def z0(self, t: float) -> float:
-        """Integral of the held velocity from 0 to ``t`` [m].
-
-        Parameters
-        ----------
-        t : float
-            Time [s].
-        """
+        """Integral of the held velocity from 0 to ``t`` [m]."""
         k_full = math.floor(t / self.Ts + 1e-9)
         total = sum(self.w(i * self.Ts) for i in range(k_full)) * self.Ts
         return total + self.w(t) * (t - k_full * self.Ts)
@@ -187,7 +151,7 @@ class PaperFormula:
 ISO8608_GD0 = {c: 16e-6 * 4.0 ** i for i, c in enumerate("ABCDEFGH")}
 
 
-class ISO8608:
+class ISO8608(Road):
     r"""Random road of ISO 8608 class ``road_class`` driven at ``speed`` [m/s].
 
     .. math::
@@ -233,23 +197,11 @@ class ISO8608:
         return ISO8608_GD0[road_class] * (np.asarray(n) / 0.1) ** -2
 
     def z0(self, t: float) -> float:
-        """Road displacement [m].
-
-        Parameters
-        ----------
-        t : float
-            Time [s].
-        """
+        """Road displacement [m]."""
         return float(np.sum(self.amp * np.cos(2 * np.pi * self.n * self.V * t + self.phi)))
 
     def w(self, t: float) -> float:
-        """Road velocity [m/s].
-
-        Parameters
-        ----------
-        t : float
-            Time [s].
-        """
+        """Road velocity [m/s]."""
         k = 2 * np.pi * self.n * self.V
         return float(-np.sum(self.amp * k * np.sin(k * t + self.phi)))
 

@@ -82,9 +82,10 @@ class Observer(ABC):
         """
         return scheduled(rho, self.L)
 
+    @abstractmethod
     def make_step(self, y_f, u=None, w=None) -> Estimate:
         """Advance with the previous sample's ``u`` (and ``w`` with preview), then estimate
-        sample ``k`` from ``y_f(k)``.
+        sample ``k`` from ``y_f(k)``; each observer writes its equations in one place.
 
         Parameters
         ----------
@@ -95,20 +96,3 @@ class Observer(ABC):
         w : array_like, shape (nw,), optional
             Road input of the previous sample (used with ``preview``).
         """
-        y_f = np.atleast_1d(np.asarray(y_f, float))
-        if self._last is not None:
-            y_prev, rho_prev = self._last
-            self._advance(np.atleast_1d(u), y_prev, np.atleast_1d(0.0 if w is None else w),
-                          rho_prev)
-        x, f = self._estimate(y_f)
-        rho = self.model.weights(x)
-        self._last = (y_f, rho)
-        return Estimate(x, f, rho)
-
-    @abstractmethod
-    def _estimate(self, y_f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(x_hat(k), f_hat(k))`` from the measurement of sample ``k``."""
-
-    @abstractmethod
-    def _advance(self, u: np.ndarray, y_f: np.ndarray, w: np.ndarray, rho: np.ndarray) -> None:
-        """From sample ``k`` to ``k + 1`` with that sample's ``u``, ``y_f``, ``w``, ``rho``."""

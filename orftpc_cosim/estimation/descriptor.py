@@ -23,8 +23,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from orftpc_cosim.estimation.base import Observer
-from orftpc_cosim.model.lpv import LPVModel
+from orftpc_cosim.estimation.base import Estimate, Observer
+from orftpc_cosim.model.lpv import LPVModel, scheduled
 
 
 def descriptor_matrices(C: np.ndarray) -> dict[str, np.ndarray]:
@@ -74,17 +74,24 @@ class DescriptorObserver(Observer):
         self.dm = descriptor_matrices(model.C)
         self.V = np.zeros(n) if V0 is None else np.asarray(V0, float).copy()
 
-    def _estimate(self, y_f):
+    def make_step(self, y_f, u=None, w=None) -> Estimate:
+        """``V(k)`` from sample ``k - 1`` (``rho`` of its estimate), then ``eta(k) = V(k) +
+        T2 y_f(k)``: the class docstring's equations."""
+        m, nx = self.model, self.model.nx
+        y_f = np.atleast_1d(np.asarray(y_f, float))
+        if self._last is not None:
+            y_prev, rho = self._last
+            A, B, D = m.at(rho)
+            T1, T2, E2 = self.dm["T1"], self.dm["T2"], self.dm["E2"]
+            L = scheduled(rho, self.L)
+            Acal = T1 @ np.hstack([A, np.zeros((nx, m.ny))]) - L @ E2
+            Lcal = L + Acal @ T2
+            V = Acal @ self.V + T1 @ B @ np.atleast_1d(u) + Lcal @ y_prev
+            if self.preview:
+                V += T1 @ D @ np.atleast_1d(0.0 if w is None else w)
+            self.V = V
         eta = self.V + self.dm["T2"] @ y_f
-        return eta[: self.model.nx], eta[self.model.nx:]
-
-    def _advance(self, u, y_f, w, rho):
-        A, B, D = self.model.at(rho)
-        T1, T2, E2 = self.dm["T1"], self.dm["T2"], self.dm["E2"]
-        Abar = np.hstack([A, np.zeros((self.model.nx, self.model.ny))])
-        Acal = T1 @ Abar - self.gain(rho) @ E2
-        Lcal = self.gain(rho) + Acal @ T2
-        V = Acal @ self.V + T1 @ B @ u + Lcal @ y_f
-        if self.preview:
-            V += T1 @ D @ w
-        self.V = V
+        x, f = eta[:nx], eta[nx:]
+        rho = m.weights(x)
+        self._last = (y_f, rho)
+        return Estimate(x, f, rho)

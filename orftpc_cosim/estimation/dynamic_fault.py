@@ -18,7 +18,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from orftpc_cosim.estimation.base import Observer
+from orftpc_cosim.estimation.base import Estimate, Observer
 from orftpc_cosim.model.lpv import LPVModel, scheduled
 
 
@@ -65,18 +65,25 @@ class DynamicFaultObserver(Observer):
         self.aug = dynamic_fault_matrices(model)
         self.eta = np.zeros(n) if eta0 is None else np.asarray(eta0, float).copy()
 
-    def _estimate(self, y_f):
-        rho = self.model.weights(self.eta[: self.model.nx])
-        Aa = scheduled(rho, self.aug["A"])
-        innovation = y_f - self.aug["C"] @ self.eta
-        eta = self.eta + np.linalg.solve(Aa, self.gain(rho) @ innovation)
-        return eta[: self.model.nx], eta[self.model.nx:]
-
-    def _advance(self, u, y_f, w, rho):
-        Aa = scheduled(rho, self.aug["A"])
-        Ba = scheduled(rho, self.aug["B"])
-        innovation = y_f - self.aug["C"] @ self.eta
-        eta = Aa @ self.eta + Ba @ u + self.gain(rho) @ innovation
-        if self.preview:
-            eta[: self.model.nx] += scheduled(rho, self.model.D) @ w
-        self.eta = eta
+    def make_step(self, y_f, u=None, w=None) -> Estimate:
+        """The prediction ``eta(k|k-1)`` from sample ``k - 1`` (``rho`` of its estimate),
+        then the filtered estimate ``eta(k|k)`` (``rho`` of the prediction): the class
+        docstring's equations."""
+        m, aug, nx = self.model, self.aug, self.model.nx
+        y_f = np.atleast_1d(np.asarray(y_f, float))
+        if self._last is not None:
+            y_prev, rho = self._last
+            innovation = y_prev - aug["C"] @ self.eta
+            eta = scheduled(rho, aug["A"]) @ self.eta + scheduled(rho, aug["B"]) @ \
+                np.atleast_1d(u) + scheduled(rho, self.L) @ innovation
+            if self.preview:
+                eta[:nx] += scheduled(rho, m.D) @ np.atleast_1d(0.0 if w is None else w)
+            self.eta = eta
+        rho = m.weights(self.eta[:nx])
+        innovation = y_f - aug["C"] @ self.eta
+        eta = self.eta + np.linalg.solve(scheduled(rho, aug["A"]),
+                                         scheduled(rho, self.L) @ innovation)
+        x, f = eta[:nx], eta[nx:]
+        rho = m.weights(x)
+        self._last = (y_f, rho)
+        return Estimate(x, f, rho)
