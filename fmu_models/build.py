@@ -15,20 +15,18 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
-import pythonfmu
-
 HERE = Path(__file__).resolve().parent
 
 #: FMU model name -> (script, extra project files inside resources/)
 FMU_SOURCES: dict[str, tuple[str, tuple[str, ...]]] = {
-    "QuarterCar": ("quarter_car.py", ()),
-    "LinearQuarterCar": ("linear_quarter_car.py", ("quarter_car.py",)),
+    "QuarterCar": ("quarter_car.py", ("quarter_car_tables.py",)),
+    "LinearQuarterCar": ("linear_quarter_car.py", ("quarter_car.py", "quarter_car_tables.py")),
 }
 
 
 def _units() -> dict[str, str]:
-    """Variable name -> unit, from the tables of :mod:`fmu_models.quarter_car`."""
-    from fmu_models import quarter_car as qc
+    """Variable name -> unit, from :mod:`fmu_models.quarter_car_tables`."""
+    from fmu_models import quarter_car_tables as qc
 
     units = {p[0]: p[2] for p in qc.PARAMETERS}
     for table in (qc.STATES, qc.OUTPUTS, qc.INPUTS):
@@ -122,6 +120,8 @@ def build_fmu(name: str, out_dir: str | os.PathLike) -> Path:
 
 def _source_digest(name: str) -> str:
     script, extra = FMU_SOURCES[name]
+    import pythonfmu  # here, not at import: the cache's folder is read without pythonfmu
+
     digest = hashlib.sha256(pythonfmu.__version__.encode())
     for file in (script, *extra, "build.py"):
         digest.update((HERE / file).read_bytes())

@@ -14,8 +14,9 @@ The model is method.md section 1 (the source paper's eq. 37). States
 Inputs are held constant over a communication step (zero-order hold); inside ``do_step`` the
 state is advanced by classical RK4 with sub-steps no longer than ``max_substep``.
 
-This file is copied alone into the FMU: it depends on nothing but pythonfmu and the standard
-library.
+This file is copied into the FMU with its variable tables (:mod:`fmu_models.
+quarter_car_tables`, which the controller side imports too): it depends on nothing but
+pythonfmu and the standard library.
 """
 
 import json
@@ -24,34 +25,10 @@ import os
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 
-#: Optional file in the FMU's resources: parameter name -> start value.
-START_VALUES = "start_values.json"
-
-#: (name, default, unit, description) of every parameter; the linear plant drops ``Ns``.
-PARAMETERS = (
-    ("ms", 973.0, "kg", "sprung (body) mass"),
-    ("mus", 114.0, "kg", "unsprung (wheel) mass"),
-    ("ks", 42720.0, "N/m", "linear suspension stiffness"),
-    ("cs", 1095.0, "N.s/m", "suspension damping"),
-    ("kus", 101115.0, "N/m", "tire stiffness"),
-    ("cus", 14.6, "N.s/m", "tire damping"),
-    ("Ns", 2.0e5, "N/m3", "cubic suspension stiffness"),
-    ("max_substep", 5.0e-4, "s", "longest RK4 sub-step inside one communication step"),
-)
-STATES = (
-    ("x1", "m", "tire deflection zus - z0"),
-    ("x2", "m/s", "unsprung mass velocity"),
-    ("x3", "m", "suspension stroke zs - zus"),
-    ("x4", "m/s", "sprung mass (body) velocity"),
-)
-OUTPUTS = (
-    ("body_acc", "m/s2", "body acceleration x4'"),
-    ("tire_force", "N", "dynamic tire force kus*x1 + cus*(x2 - w)"),
-)
-INPUTS = (
-    ("u", "N", "actuator force"),
-    ("w", "m/s", "road velocity z0'"),
-)
+try:
+    from fmu_models.quarter_car_tables import INPUTS, OUTPUTS, PARAMETERS, START_VALUES, STATES
+except ImportError:  # inside the FMU, resources/ is the import root
+    from quarter_car_tables import INPUTS, OUTPUTS, PARAMETERS, START_VALUES, STATES
 
 
 class QuarterCar(Fmi2Slave):

@@ -9,7 +9,7 @@ only :mod:`master.component` (no fmpy, no pandas).
 
 from __future__ import annotations
 
-import importlib
+from master.lazy import lazy_exports
 
 #: Public name -> the module that defines it (imported on first use, PEP 562).
 _WHERE = {
@@ -28,15 +28,4 @@ _WHERE = {
 }
 
 __all__ = sorted(_WHERE)
-
-
-def __getattr__(name: str):
-    if name in _WHERE:
-        value = getattr(importlib.import_module(_WHERE[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_WHERE))
+__getattr__, __dir__ = lazy_exports(__name__, _WHERE)

@@ -186,7 +186,7 @@ def test_the_fmu_bundles_the_package_sources(exports):
         names = z.namelist()
         spec = pickle.loads(z.read("resources/block.pkl"))
     for module in ("orftpc_cosim/blocks/faults.py", "master/component.py",
-                   "fmu_models/forwarding.py"):
+                   "orftpc_cosim/app/exported/forwarding.py"):
         assert f"resources/{module}" in names
     assert spec["sample"] is None and spec["model_name"] == "SensorFaults"
 

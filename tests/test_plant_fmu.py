@@ -97,3 +97,27 @@ def test_the_model_and_the_fmu_share_their_parameter_defaults(quarter_car_fmu):
         str(quarter_car_fmu)).modelVariables if v.causality == "parameter"}
     for name, value in asdict(QuarterCarParameters()).items():
         assert starts[name] == value, name
+
+
+def test_the_fmus_run_on_their_own_sources(quarter_car_fmu, linear_quarter_car_fmu):
+    """In a process where the project's packages cannot be imported, each shipped FMU runs on
+    the sources it bundles (its model and its variable tables) and gives the same body
+    velocity as in this process."""
+    import subprocess
+    import sys
+
+    from fmpy import simulate_fmu
+
+    script = ("import sys\n"
+              "sys.modules['fmu_models'] = sys.modules['orftpc_cosim'] = None\n"
+              "from fmpy import simulate_fmu\n"
+              "for f in sys.argv[1:]:\n"
+              "    r = simulate_fmu(f, stop_time=0.1, output_interval=0.01, "
+              "start_values={'u': 100.0})\n"
+              "    print(repr(float(r['x4'][-1])))\n")
+    fmus = [str(quarter_car_fmu), str(linear_quarter_car_fmu)]
+    out = subprocess.run([sys.executable, "-c", script, *fmus], capture_output=True,
+                         text=True, check=True).stdout.split()
+    here = [float(simulate_fmu(f, stop_time=0.1, output_interval=0.01,
+                               start_values={"u": 100.0})["x4"][-1]) for f in fmus]
+    assert [float(v) for v in out] == here and here[0] != 0.0

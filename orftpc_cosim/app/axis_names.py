@@ -3,7 +3,7 @@ campaign's figures (``faults.0.amplitude`` is "fault 1 (sinusoid on x3) amplitud
 
 from __future__ import annotations
 
-from fmu_models.quarter_car import PARAMETERS
+from fmu_models.quarter_car_tables import PARAMETERS
 from orftpc_cosim.model.quarter_car import STATE_UNITS
 
 #: Scenario fields whose unit does not depend on the scenario: words, unit.

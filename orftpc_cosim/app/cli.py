@@ -15,7 +15,7 @@ from pathlib import Path
 
 from master.errors import MasterError
 from master.interrupt import run_guarded
-from orftpc_cosim.errors import OrftpcError
+from orftpc_cosim.errors import OrftpcError, SettingError
 
 #: What ``run`` writes into its folder (and ``--overwrite`` replaces), with what ``cosim
 #: convert`` derives from its trace there.
@@ -67,15 +67,15 @@ def _campaign(args: argparse.Namespace) -> int:
     from orftpc_cosim.app.report import campaign_report
 
     if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers {args.workers} is invalid; expected >= 1")
+        raise SettingError(f"--workers {args.workers} is invalid; expected >= 1")
     if args.max_points < 1:
-        raise ValueError(f"--max-points {args.max_points} is invalid; expected >= 1")
+        raise SettingError(f"--max-points {args.max_points} is invalid; expected >= 1")
     campaign = load_campaign(args.campaign, args.max_points)
     with claimed(args.out, CAMPAIGN_OUTPUTS, args.overwrite, resume=not args.overwrite) as out:
         keys = {t.key for t in tasks_of(campaign, out)}
         other = done_keys(out) - keys
         if other:
-            raise ValueError(f"--out {str(out)!r} holds {len(other)} point(s) of another "
+            raise SettingError(f"--out {str(out)!r} holds {len(other)} point(s) of another "
                              "campaign (or of this one before an edit); pass --overwrite to "
                              "replace them, or choose another folder")
         done = len(keys & done_keys(out))
@@ -130,7 +130,7 @@ def _show(args: argparse.Namespace) -> int:
     try:
         data = json.loads(Path(args.metrics).read_text())["variants"]
     except (ValueError, KeyError, TypeError):
-        raise ValueError(f"{args.metrics!r} is not a metrics.json of orftpc-cosim run (no "
+        raise SettingError(f"{args.metrics!r} is not a metrics.json of orftpc-cosim run (no "
                          "'variants' table)") from None
     from orftpc_cosim.app.metrics import table2
 

@@ -6,13 +6,12 @@
     Road.fmu  QuarterCar.fmu  SensorFaults.fmu  ORFTPCController.fmu  system.toml  system.ssp
 
 The road, fault and controller slaves are pickled, designed, into the resources of a generic
-pythonfmu (FMI 2) or pythonfmu3 (FMI 3) Co-Simulation FMU (``fmu_models/block.py``,
-``fmu_models/block3.py``) with the sources of this package beside them: the FMU only loads
-them. The plant FMU is the scenario's, its parameters written as start values. The model
-descriptions are completed (units, descriptions, the source scenario and the package version,
-``InitialUnknowns``, and ``dependencies`` that declare the fault block and the controller
-direct feedthrough) so that a master that honours them, ``cosim run``, reproduces
-``orftpc-cosim run`` exactly.
+pythonfmu (FMI 2) or pythonfmu3 (FMI 3) Co-Simulation FMU (:mod:`orftpc_cosim.app.exported`)
+with the sources of this package beside them: the FMU only loads them. The plant FMU is the
+scenario's, its parameters written as start values. The model descriptions are completed
+(units, descriptions, the source scenario and the package version, ``InitialUnknowns``, and
+``dependencies`` that declare the fault block and the controller direct feedthrough) so that
+a master that honours them, ``cosim run``, reproduces ``orftpc-cosim run`` exactly.
 """
 
 from __future__ import annotations
@@ -28,10 +27,10 @@ from importlib import metadata
 from pathlib import Path
 
 from fmu_models import cached_fmu
-from fmu_models.forwarding import PACKAGES, sources_digest
-from fmu_models.quarter_car import START_VALUES
+from fmu_models.quarter_car_tables import START_VALUES
 from master.outdir import claimed
 from master.ssp import export_ssp
+from orftpc_cosim.app.exported.sources import PACKAGES, sources_digest
 from orftpc_cosim.app.runner import build_systems
 from orftpc_cosim.app.scenario import BUILTIN_PLANTS, Scenario
 from orftpc_cosim.control.solution import SOLVE_PATHS, STATUS_CODES
@@ -192,14 +191,16 @@ def _block_fmu(name: str, slave, sensors: list[str], sample: float | None, out: 
     spec = dict(model_name=model, description=f"{about}: {name}; runs in the host's Python, "
                 f"which needs {needs}", version=version(), sources=sources_digest(),
                 slave=slave, sample=sample, variables=variables)
-    script = ROOT / "fmu_models" / ("block.py" if fmi == 2 else "block3.py")
+    script = Path(__file__).parent / "exported" / ("block.py" if fmi == 2 else "block3.py")
     with tempfile.TemporaryDirectory(prefix="orftpc_export_") as tmp:
         stage = Path(tmp) / "stage"
         stage.mkdir()
         module = f"orftpc_block{fmi}_{model.lower()}"
         shutil.copy(script, stage / f"{module}.py")
         (stage / "block.pkl").write_bytes(pickle.dumps(spec))
-        files = [stage / "block.pkl"]
+        shutil.copy(Path(__file__).parent / "exported" / "sources.py",
+                    stage / "orftpc_sources.py")
+        files = [stage / "block.pkl", stage / "orftpc_sources.py"]
         for pkg in PACKAGES:
             shutil.copytree(ROOT / pkg, stage / pkg,
                             ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))

@@ -31,6 +31,7 @@ from typing import ClassVar
 import numpy as np
 
 from master.component import PythonSlave
+from orftpc_cosim.errors import SettingError
 
 
 @dataclass
@@ -314,7 +315,7 @@ class FaultBlock(PythonSlave):
                          outputs=[f"y_f[{i}]" for i in idx] + [f"f[{i}]" for i in idx])
         problems = [p for f in faults for p in f.problems(n_sensors)]
         if problems:
-            raise ValueError("; ".join(problems))
+            raise SettingError("; ".join(problems))
         self.n = n_sensors
         self.faults = [copy.copy(f) for f in faults]
         self.time = 0.0

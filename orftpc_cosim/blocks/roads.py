@@ -24,6 +24,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from master.component import PythonSlave
+from orftpc_cosim.errors import SettingError
 
 
 @runtime_checkable
@@ -74,7 +75,7 @@ class Bump(Road):
     def __init__(self, amplitude: float = 0.1, length: float = 5.0, speed: float = 12.5,
                  start: float = 0.5):
         if not (length > 0 and speed > 0):
-            raise ValueError(f"bump length {length} and speed {speed} must be > 0")
+            raise SettingError(f"bump length {length} and speed {speed} must be > 0")
         self.A, self.l, self.V, self.t0 = amplitude, length, speed, start
 
     def z0(self, t: float) -> float:
@@ -180,10 +181,10 @@ class ISO8608(Road):
     def __init__(self, road_class: str = "C", speed: float = 12.5, seed: int = 0,
                  n_min: float = 0.011, n_max: float = 2.83, n_waves: int = 400):
         if road_class not in ISO8608_GD0:
-            raise ValueError(f"ISO 8608 road class {road_class!r} is unknown; expected one of "
+            raise SettingError(f"ISO 8608 road class {road_class!r} is unknown; expected one of "
                              f"{''.join(ISO8608_GD0)}")
         if not (0 < n_min < n_max and speed > 0 and n_waves >= 2):
-            raise ValueError("ISO 8608 road needs 0 < n_min < n_max, speed > 0, n_waves >= 2")
+            raise SettingError("ISO 8608 road needs 0 < n_min < n_max, speed > 0, n_waves >= 2")
         self.road_class, self.V = road_class, speed
         dn = (n_max - n_min) / n_waves
         self.n = n_min + dn * (np.arange(n_waves) + 0.5)

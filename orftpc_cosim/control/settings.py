@@ -64,8 +64,8 @@ class ORFTPCSettings:
     method, :mod:`~orftpc_cosim.control.ipm`, with a cold start and Clarabel as fallbacks;
     certified at every sample and its gains do not move with the CPU, where Clarabel's
     "inaccurate" answers moved the closed loop by several percent) or ``"clarabel"``. An
-    exported controller compiles the ipm once per machine (:func:`fmu_models.forwarding.
-    stable_sources`)."""
+    exported controller compiles the ipm once per machine
+    (:func:`orftpc_cosim.app.exported.forwarding.stable_sources`)."""
     mpc: str = "online"
     """``"online"`` (method.md 5.2, one LMI solve per sample) or ``"offline"`` (5.3, Wan &
     Kothare's nested ellipsoids: the real-time mode)."""

@@ -20,21 +20,21 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from fmu_models.quarter_car import PARAMETERS as FMU_PARAMETERS
-from fmu_models.quarter_car import STATES as FMU_STATES
+from fmu_models.quarter_car_tables import PARAMETERS as FMU_PARAMETERS
+from fmu_models.quarter_car_tables import STATES as FMU_STATES
 from orftpc_cosim.errors import ScenarioError
 
 GRAVITY = 9.80665
 
 
-#: The plant FMU's parameter defaults: the one place they are written (the FMU source).
+#: The plant FMU's parameter defaults: the one place they are written (its variable tables).
 DEFAULTS = {name: default for name, default, _, _ in FMU_PARAMETERS}
 
 
 @dataclass(frozen=True)
 class QuarterCarParameters:
     """Quarter-car parameters (method.md section 1; the benchmark set behind the paper), with
-    the plant FMU's defaults (:data:`fmu_models.quarter_car.PARAMETERS`)."""
+    the plant FMU's defaults (:data:`fmu_models.quarter_car_tables.PARAMETERS`)."""
 
     ms: float = DEFAULTS["ms"]
     """Sprung (body) mass [kg]."""

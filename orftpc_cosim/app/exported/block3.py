@@ -1,9 +1,11 @@
 """A Python slave of this project as an FMI 3.0 Co-Simulation FMU (pythonfmu3); the semantics
-are :mod:`fmu_models.forwarding`'s.
+are :mod:`orftpc_cosim.app.exported.forwarding`'s.
 
 The package sources that the slave needs are bundled next to this file in ``resources/``; a
 host Python that already imports them (the same version) uses its own.
 """
+
+import os
 
 from pythonfmu3 import (
     Boolean,
@@ -15,7 +17,16 @@ from pythonfmu3 import (
     Fmi3Variability,
 )
 
-from fmu_models.forwarding import Forwarding
+try:  # inside the FMU: a module at the root of resources/, importable before the package
+    from orftpc_sources import stable_sources
+except ImportError:
+    from orftpc_cosim.app.exported.sources import stable_sources
+
+# the package from one folder per machine (numba's cache lives beside its sources), before
+# anything of it is imported
+stable_sources(os.path.dirname(os.path.abspath(__file__)))
+
+from orftpc_cosim.app.exported.forwarding import Forwarding  # noqa: E402
 
 
 class Block(Fmi3Slave, Forwarding):
@@ -37,9 +48,17 @@ class Block(Fmi3Slave, Forwarding):
                                         description=doc, getter=get, setter=put))
 
     def setup_experiment(self, start_time: float):
+        """Keep the start time (the slave is set up when initialization ends).
+
+        Parameters
+        ----------
+        start_time : float
+            The experiment's start [s].
+        """
         self.time_start = self.time = start_time
 
     def exit_initialization_mode(self):
+        """Set the slave up at the start time."""
         self.start()
 
     def do_step(self, current_time: float, step_size: float):

@@ -10,85 +10,26 @@ for FMI 3): a designed :class:`master.component.PythonSlave`, loaded from the FM
   ``n - 1`` more times inside it, the inputs held.
 """
 
-import hashlib
 import importlib
 import math
 import os
 import pickle
-import shutil
-import sys
-import tempfile
 from functools import partial
-from pathlib import Path
 
-#: The packages whose sources an exported FMU bundles (the pickled slave's code).
-PACKAGES = ("orftpc_cosim", "master", "fmu_models")
-
-
-def sources_digest() -> str:
-    """SHA-256 of the ``.py`` files of :data:`PACKAGES` as they are imported here: the
-    export records it, and a loading FMU compares it, so that a pickled slave never meets
-    other code than the one it was designed with."""
-    return _digest([Path(next(iter(importlib.import_module(pkg).__path__)))
-                    for pkg in PACKAGES])
-
-
-def _digest(roots: list[Path]) -> str:
-    """SHA-256 of the ``.py`` files below the package folders ``roots``, by relative path."""
-    digest = hashlib.sha256()
-    for root in roots:
-        for f in sorted(root.rglob("*.py")):
-            if "__pycache__" not in f.parts:
-                digest.update(f.relative_to(root.parent).as_posix().encode())
-                digest.update(f.read_bytes())
-    return digest.hexdigest()
-
-
-def stable_sources(resources: str) -> Path | None:
-    """Make the packages bundled in ``resources`` importable from a per-user folder named by
-    their digest (``<cache>/sources/<digest>``, the FMU cache of
-    :func:`fmu_models.build.cache_dir`), copied there once, instead of from this FMU's
-    unpacked resources, which an importer unpacks into a new temporary folder for every run.
-    Code compiled and cached beside its sources (numba's, for the interior-point solver)
-    then survives from run to run. Nothing changes where the host Python already imports
-    the package, or where the FMU bundles no sources.
-
-    Parameters
-    ----------
-    resources : str
-        The FMU's unpacked ``resources`` folder.
-
-    Returns
-    -------
-    Path or None
-        The folder put first on ``sys.path``, or ``None`` when nothing changed.
-    """
-    bundled = [Path(resources) / pkg for pkg in PACKAGES]
-    if "orftpc_cosim" in sys.modules or not all(p.is_dir() for p in bundled):
-        return None
-    from fmu_models.build import cache_dir
-
-    target = cache_dir() / "sources" / _digest(bundled)
-    if not target.is_dir():
-        target.parent.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=".part-", dir=target.parent))
-        for src in bundled:
-            shutil.copytree(src, stage / src.name,
-                            ignore=shutil.ignore_patterns("__pycache__"))
-        try:
-            os.rename(stage, target)  # complete or absent: never half a copy
-        except OSError:  # another process copied it first
-            shutil.rmtree(stage, ignore_errors=True)
-    sys.path.insert(0, str(target))
-    return target
+from orftpc_cosim.app.exported.sources import sources_digest
 
 
 class Forwarding:
     """The slave of ``resources/block.pkl`` and the state of its FMU."""
 
     def load(self, resources: str) -> dict:
-        """Read the spec, keep the slave; returns the spec (model name, variables, ...)."""
-        stable_sources(resources)
+        """Read the spec, keep the slave; returns the spec (model name, variables, ...).
+
+        Parameters
+        ----------
+        resources : str
+            The FMU's unpacked ``resources`` folder (``block.pkl`` in it).
+        """
         here = sources_digest()
         with open(os.path.join(resources, "block.pkl"), "rb") as f:
             spec = pickle.load(f)
@@ -112,7 +53,13 @@ class Forwarding:
         """Each variable of the spec as ``(name, boolean, causality, variability, getter,
         setter, description)``, causality and variability by their FMI names (the same in FMI
         2 and 3): inputs are stored, outputs read from the slave (sampled ones discrete),
-        parameters are the slave's attributes (tunable)."""
+        parameters are the slave's attributes (tunable).
+
+        Parameters
+        ----------
+        spec : dict
+            The spec :meth:`load` returned.
+        """
         for v in spec["variables"]:
             name, causality = v["name"], v["causality"]
             if causality == "input":
@@ -131,6 +78,16 @@ class Forwarding:
             yield name, boolean, causality, variability, getter, setter, v.get("description")
 
     def set_input(self, name: str, value) -> None:
+        """Store an input the importer set; it reaches the slave before the next output is
+        read or the next step taken.
+
+        Parameters
+        ----------
+        name : str
+            The input.
+        value : float
+            Its value.
+        """
         self.inputs[name] = float(value)
         self.pending = True
 
@@ -142,17 +99,33 @@ class Forwarding:
             self.outputs = None
 
     def output(self, name: str):
+        """The slave's output ``name`` after the inputs set so far reached it.
+
+        Parameters
+        ----------
+        name : str
+            The output.
+        """
         self._flush()
         if self.outputs is None:
             self.outputs = self.slave.get_outputs()
         return self.outputs[name]
 
     def start(self) -> None:
+        """Set the slave up at the experiment's start time (leaving initialization)."""
         self.slave.setup(self.time_start)
         self.outputs = None
 
     def advance(self, t: float, h: float) -> str | None:
-        """One communication step; the reason when it is refused, else ``None``."""
+        """One communication step; the reason when it is refused, else ``None``.
+
+        Parameters
+        ----------
+        t : float
+            Its start time [s].
+        h : float
+            Its length [s]: with a sample period, a whole multiple of it.
+        """
         self._flush()
         n = 1
         if self.sample:
