@@ -9,7 +9,7 @@ each command's output), and rewrites every block of README.md and ``docs/`` mark
 ``<!-- results:NAME -->`` ... ``<!-- /results:NAME -->`` with what that run printed.
 ``--benchmarks`` adds the output of the benchmarks the docs cite (machine-dependent: wall
 times; ``cpu_agreement.py`` compares two OpenBLAS kernels of this machine).
-tests/test_closed_loop.py checks that the README's block equals a fresh run of the paper
+tests/regression/test_closed_loop.py checks that the README's block equals a fresh run of the paper
 scenario to the precision shown, within the reproducibility tolerance (1e-4 relative).
 """
 

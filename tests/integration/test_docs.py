@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 FENCE = re.compile(r"^```(\w*)[^\n]*\n(.*?)^```", re.S | re.M)
 INLINE = re.compile(r"`((?:orftpc-cosim|cosim|python3?|\.venv/bin/\S+) [^`]+)`")
@@ -110,8 +110,8 @@ def test_the_readme_is_one_page_with_two_quick_start_commands():
 
 def test_every_figure_block_of_the_docs_is_what_make_results_wrote():
     """Each ``results:NAME`` block names a run or command of docs/make_results.py and equals
-    the block it wrote into docs/results.md (tests/test_closed_loop.py compares the paper's
-    with a fresh run)."""
+    the block it wrote into docs/results.md (tests/regression/test_closed_loop.py compares the
+    paper's with a fresh run)."""
     results = make_results()
     written = {m.group(2): m.group(0) for m in
                results.BLOCK.finditer((ROOT / "docs" / "results.md").read_text())}

@@ -32,7 +32,7 @@ PATH_ONLY = ("mpc_solver_paths",)
 
 def test_every_variant_reproduces_the_stored_reference_run(paper_run):
     """The closed-loop regression: every metric of every variant of the paper scenario equals
-    the stored run (tests/reference/paper_metrics.json) to ``REL_TOL`` relative (integers
+    the stored run (tests/regression/reference/paper_metrics.json) to ``REL_TOL`` relative (integers
     exactly), the solver paths aside; the message lists every difference."""
     ref = json.loads(REFERENCE.read_text())["variants"]
     got = paper_run[1]
@@ -129,7 +129,7 @@ def test_the_docs_print_what_the_paper_run_prints(paper_run, doc):
     regression's tolerance."""
     import importlib.util
 
-    root = Path(__file__).parents[1]
+    root = Path(__file__).parents[2]
     spec = importlib.util.spec_from_file_location("make_results", root / "docs" /
                                                   "make_results.py")
     make_results = importlib.util.module_from_spec(spec)

@@ -23,7 +23,7 @@ from orftpc_cosim.app.export import export_variant, version
 from orftpc_cosim.app.runner import run_scenario
 from orftpc_cosim.app.scenario import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "examples" / "paper.toml"
 #: The online variant over the first 1.5 s (the bump and the first half second of the fault)
 #: keeps the suite short; the offline one runs the whole scenario.

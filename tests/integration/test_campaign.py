@@ -15,7 +15,7 @@ from orftpc_cosim.app.cli import main as orftpc
 from orftpc_cosim.app.runner import run_scenario
 from orftpc_cosim.app.scenario import parse_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 BASE = """
 [simulation]

@@ -14,8 +14,9 @@ import pytest
 from master.cli import main as cosim
 from orftpc_cosim.app.cli import main as orftpc
 
-ROOT = Path(__file__).resolve().parents[1]
-HERE = Path(__file__).parent
+ROOT = Path(__file__).resolve().parents[2]
+#: Where a child process finds this module and the test helpers (tests/).
+CHILD_PATH = os.pathsep.join([str(Path(__file__).parent), str(Path(__file__).parents[1])])
 
 
 def one_line(err: str) -> str:
@@ -145,7 +146,7 @@ def test_an_interrupted_campaign_says_that_rerunning_resumes(tmp_path):
                              str(ROOT / "examples" / "robustness.toml"), "--out", str(out),
                              "--quiet", "--workers", "1"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "PYTHONPATH": str(HERE)})
+                            env={**os.environ, "PYTHONPATH": CHILD_PATH})
     assert "writing to" in proc.stdout.readline()
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)

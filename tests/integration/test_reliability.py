@@ -16,7 +16,8 @@ from master import ConfigurationError, PythonSlave, Settings, StepError, System,
 from master.cli import main as cosim
 from master.trace import read_trace
 
-HERE = Path(__file__).parent
+#: Where a child process finds this module and the test helpers (tests/).
+CHILD_PATH = os.pathsep.join([str(Path(__file__).parent), str(Path(__file__).parents[1])])
 
 
 class Slow(PythonSlave):
@@ -64,7 +65,7 @@ def system_file(tmp_path: Path, with_fmu: bool) -> Path:
 
 
 def start(system: Path, out: Path, tmp: Path, *extra) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONPATH": str(HERE), "TMPDIR": str(tmp)}
+    env = {**os.environ, "PYTHONPATH": CHILD_PATH, "TMPDIR": str(tmp)}
     return subprocess.Popen([sys.executable, "-m", "master.cli", "run", str(system), "--out",
                              str(out), *extra], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
