@@ -131,3 +131,58 @@ def test_a_design_is_made_once_per_process_and_copied_for_each_use():
     np.testing.assert_array_equal(first["gain"], again["gain"])
     assert first is not again and first["gain"] is not again["gain"]
     assert other["gain"][1] == 5.0
+
+
+class _Recording:
+    """A stand-in for a designed ORFTPC: records what ``step`` is given and returns fixed
+    diagnostics, so that the slave's port mapping is tested alone."""
+
+    def __init__(self, observer=True):
+        from types import SimpleNamespace
+
+        self.model = SimpleNamespace(nx=4, ny=2, n_vertices=2)
+        self.observer = object() if observer else None
+        self.u_limit, self.enabled = 1500.0, True
+        self.calls = []
+
+    def step(self, y, w=None):
+        from orftpc_cosim.control.orftpc import Diagnostics
+
+        self.calls.append((np.array(y), w))
+        d = Diagnostics(status="inaccurate", gamma=float("nan"), rho=np.array([0.25, 0.75]),
+                        x_hat=np.array([1.0, 2.0, 3.0, 4.0]), f_hat=np.array([5.0, 6.0]),
+                        slack=0.5, path="ipm-cold", clipped=True, solve_time=1e-3)
+        return np.array([42.0]), d
+
+
+def test_the_controller_slave_maps_ports_to_the_controllers_arrays():
+    """``ORFTPCController``: the measurements reach ``step`` in sensor order whatever order the
+    master sets them in, ``w`` only with preview; the outputs are the diagnostics by name
+    (status and path as their trace codes, gamma 0 until one is certified); the tunables
+    reach the controller; the observer-less slave reads ``x[i]``."""
+    from orftpc_cosim.blocks.controller import ORFTPCController
+    from orftpc_cosim.control.solution import SOLVE_PATHS, STATUS_CODES
+
+    c = _Recording()
+    slave = ORFTPCController("controller", c, preview=True, constrained=True,
+                             solver_path=True)
+    assert list(slave.inputs) == ["y_f[1]", "y_f[2]", "w"]
+    slave.set_inputs({"w": 0.3, "y_f[2]": -2.0, "y_f[1]": 7.0})
+    (y, w), = c.calls
+    np.testing.assert_array_equal(y, [7.0, -2.0])
+    assert w == 0.3
+    out = slave.get_outputs()
+    assert out == {"u": 42.0, "mpc_status": float(STATUS_CODES["inaccurate"]), "gamma": 0.0,
+                   "rho[1]": 0.25, "rho[2]": 0.75, "xhat[1]": 1.0, "xhat[2]": 2.0,
+                   "xhat[3]": 3.0, "xhat[4]": 4.0, "fhat[1]": 5.0, "fhat[2]": 6.0,
+                   "output_slack": 0.5, "mpc_solver": float(SOLVE_PATHS["ipm-cold"])}
+    assert slave.outputs["output_slack"].unit == "m" and len(slave.diagnostics) == 1
+    slave.u_limit, slave.enabled = 300, 0
+    assert (c.u_limit, c.enabled) == (300.0, False)
+    plain = ORFTPCController("controller", _Recording(observer=False))
+    assert list(plain.inputs) == ["x[1]", "x[2]", "x[3]", "x[4]"]
+    assert "output_slack" not in plain.outputs and "mpc_solver" not in plain.outputs
+    plain.set_inputs({f"x[{i}]": float(i) for i in (4, 3, 2, 1)})
+    (y, w), = plain.controller.calls
+    np.testing.assert_array_equal(y, [1.0, 2.0, 3.0, 4.0])
+    assert w is None
