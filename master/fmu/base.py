@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -17,6 +18,7 @@ from collections.abc import Callable, Mapping
 from itertools import chain
 from pathlib import Path
 
+import fmpy
 from fmpy import extract
 from fmpy.fmi1 import FMICallException
 
@@ -31,9 +33,32 @@ from master.fmu.variables import (
     make_plan,
 )
 
+#: A GUID as exporters write one (8-4-4-4-12 hexadecimal digits, braces optional).
+GUID = re.compile(rb"\{?[0-9a-fA-F]{8}(?:-[0-9a-fA-F]{4}){3}-[0-9a-fA-F]{12}\}?")
 #: How many of an FMU's log lines a failure message quotes.
 LOG_TAIL = 5
 _STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+
+def token_mismatch(library: Path, token: str) -> list[str]:
+    """The GUIDs a binary holds when the model description's GUID (instantiation token) is not
+    among them: exporters compile it in and an FMU built from other sources than its model
+    description holds another. Empty where they agree or cannot be compared (no binary, a
+    token that is no GUID, a binary that holds none).
+
+    Parameters
+    ----------
+    library : Path
+        The FMU's shared library.
+    token : str
+        Its model description's ``guid`` or ``instantiationToken``.
+    """
+    if not library.is_file() or not GUID.fullmatch(token.encode()):
+        return []
+    data = library.read_bytes()
+    if token.strip("{}").lower().encode() in data.lower():
+        return []
+    return sorted({m.group().decode() for m in GUID.finditer(data)})
 
 
 def direct_feedthrough(model_description) -> bool:
@@ -193,6 +218,13 @@ class FMUComponent(Component):
             shutil.rmtree(self._unzipdir, ignore_errors=True)
             self._unzipdir = None
             raise FMUError(f"FMU {self.label} cannot be extracted: {e}") from None
+        held = token_mismatch(self._library(), self.md.guid or "")
+        if held:
+            self.terminate()
+            what = "guid" if self.md.fmiVersion.startswith("2.") else "instantiationToken"
+            raise FMUError(f"FMU {self.label}: its model description's {what} {self.md.guid} "
+                           f"is not the one its binary was built with ({', '.join(held)}); "
+                           "the two come from different builds")
         cwd = os.getcwd()  # fmpy changes it to load the library, and not back if that fails
         try:
             self._slave = self._call("instantiate", self._instantiate)
@@ -208,6 +240,17 @@ class FMUComponent(Component):
         if self.start_values:
             self.set_inputs(self.start_values)
         self._initialize(t0)
+
+    def _model_identifier(self) -> str:
+        """The model identifier of the interface in use."""
+        md = self.md.coSimulation if self.interface == "CoSimulation" else self.md.modelExchange
+        return md.modelIdentifier
+
+    def _library(self) -> Path:
+        """The extracted shared library of this platform."""
+        platform = fmpy.platform if self.md.fmiVersion.startswith("2.") else fmpy.platform_tuple
+        return (Path(self._unzipdir) / "binaries" / platform
+                / f"{self._model_identifier()}{fmpy.sharedLibraryExtension}")
 
     def _read_plan(self):
         plan: Plan = make_plan(self.elements, list(self.outputs) + self._watched)

@@ -26,10 +26,6 @@ class FMI2Component(FMUComponent):
     enumeration_suffix = "Integer"
     _fmpy_class = fmi2.FMU2Slave
 
-    def _model_identifier(self) -> str:
-        md = self.md.coSimulation if self.interface == "CoSimulation" else self.md.modelExchange
-        return md.modelIdentifier
-
     def _instantiate(self):
         def logger(env, instance, status, category, message):
             self._on_log(status, category, message)

@@ -25,10 +25,9 @@ class FMI3Component(FMUComponent):
         def log_message(env, status, category, message):
             self._on_log(status, category, message)
 
-        md = self.md.coSimulation if self.interface == "CoSimulation" else self.md.modelExchange
         cls = fmi3.FMU3Slave if self.interface == "CoSimulation" else fmi3.FMU3Model
         slave = cls(guid=self.md.guid, unzipDirectory=self._unzipdir,
-                    modelIdentifier=md.modelIdentifier, instanceName=self.name)
+                    modelIdentifier=self._model_identifier(), instanceName=self.name)
         slave.instantiate(loggingOn=self.fmu_log, logMessage=log_message)
         return slave
 

@@ -18,6 +18,10 @@
 
 #include "fmi2Functions.h"
 
+/* The model description's guid, compiled in as exporters do; like a careless
+   exporter, the model never compares it with the one it is instantiated with. */
+__attribute__((used)) const char PROBE2_TOKEN[] = "{5d1c0b6e-2f11-4c4e-9d1a-0b0e20000002}";
+
 enum { X, DER_X, U, K, H, V, DER_V, G, E, T_TERM, NR };
 enum { N_IN, N_OUT, BOUNCES, MODE_IN, MODE_OUT, NI };
 enum { B_IN, B_OUT, NB };

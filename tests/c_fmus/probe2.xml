@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="Probe2" guid="{5d1c0b6e-2f11-4c4e-9d1a-probe2000001}"
+<fmiModelDescription fmiVersion="2.0" modelName="Probe2" guid="{5d1c0b6e-2f11-4c4e-9d1a-0b0e20000002}"
   description="Test FMU: aliases, every FMI 2 type, a state event, early termination"
   generationTool="orftpc-cosim tests" variableNamingConvention="structured" numberOfEventIndicators="1">
   @INTERFACES@

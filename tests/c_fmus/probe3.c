@@ -14,6 +14,10 @@
 
 #include "fmi3Functions.h"
 
+/* The model description's instantiationToken, compiled in as exporters do; like a careless
+   exporter, the model never compares it with the one it is instantiated with. */
+__attribute__((used)) const char PROBE3_TOKEN[] = "{5d1c0b6e-2f11-4c4e-9d1a-0b0e30000003}";
+
 enum { T_, F64, F32, I8, U8, I16, U16, I32, U32, I64, U64, BOOL, STR, BIN, ENUM };
 enum { TIME = 0, X = 1, DER_X = 2, U = 3, K = 4, H = 5, V = 6, DER_H = 7, DER_V = 8, G = 9,
        E = 10, T_TERM = 11, F32_IN = 12, F32_OUT = 13, INT_IN = 20, INT_OUT = 30, B_IN = 40,

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="3.0" modelName="Probe3" instantiationToken="{5d1c0b6e-2f11-4c4e-9d1a-probe3000001}"
+<fmiModelDescription fmiVersion="3.0" modelName="Probe3" instantiationToken="{5d1c0b6e-2f11-4c4e-9d1a-0b0e30000003}"
   description="Test FMU: aliases, every FMI 3 type, arrays, a state event, early termination"
   generationTool="orftpc-cosim tests" variableNamingConvention="structured">
   @INTERFACES@

@@ -350,3 +350,36 @@ def test_an_enumeration_takes_its_item_names(cfmus, probe):
                                                  r"\['fast', 'off', 'slow'\] or an integer; "
                                                  r"got str 'medium'"):
         load_fmu("m", cfmus[probe, CS_ME], {"mode_in": "medium"})
+
+
+@pytest.mark.parametrize("probe, key", [("probe2", "guid"), ("probe3", "instantiationToken")])
+@pytest.mark.parametrize("interface", [CS_ME, ME])
+def test_a_model_description_of_another_build_is_refused_naming_both_tokens(
+        tmp_path, cfmus, capsys, probe, key, interface):
+    """The probes compile their token in and never compare it (a careless exporter): an FMU
+    whose model description carries another GUID runs nothing, and ``cosim run`` says both in
+    one line; the FMU as built runs."""
+    import re
+    import zipfile
+
+    built = cfmus[probe, interface]
+    with zipfile.ZipFile(built) as z:
+        xml = z.read("modelDescription.xml").decode()
+    mine = re.search(rf'{key}="([^"]+)"', xml).group(1)
+    other = "{00000000-1111-2222-3333-444444444444}"
+    bad = tmp_path / "other.fmu"
+    with zipfile.ZipFile(built) as src, zipfile.ZipFile(bad, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = xml.replace(mine, other).encode()
+            dst.writestr(item, data)
+    system = tmp_path / "s.toml"
+    for fmu, ok in ((built, True), (bad, False)):
+        system.write_text(f'[experiment]\nstop_time = 0.1\nstep = 0.01\n'
+                          f'[components.m]\nfmu = "{fmu}"\n')
+        rc = cosim(["run", str(system), "--out", str(tmp_path / f"out-{ok}")])
+        err = capsys.readouterr().err.strip()
+        assert (rc == 0) == ok, err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert other in err and mine in err and key in err
