@@ -142,12 +142,21 @@ def cached_fmu(name: str) -> Path:
 
     The cache key is a hash of the FMU's sources and the pythonfmu version, so editing a source
     rebuilds the FMU on its next use.
+
+    Raises
+    ------
+    OSError
+        When the FMU cannot be built or stored (a full disk): naming the FMU and the folder.
     """
     folder = cache_dir() / f"{name}-{_source_digest(name)}"
     path = folder / f"{name}.fmu"
     if not path.exists():
-        with tempfile.TemporaryDirectory(prefix="orftpc_fmu_build_") as tmp:
-            built = build_fmu(name, tmp)
-            folder.mkdir(parents=True, exist_ok=True)
-            shutil.move(built, path)  # atomic within one file system, near enough elsewhere
+        try:
+            with tempfile.TemporaryDirectory(prefix="orftpc_fmu_build_") as tmp:
+                built = build_fmu(name, tmp)
+                folder.mkdir(parents=True, exist_ok=True)
+                shutil.move(built, path)  # atomic within one file system, near enough elsewhere
+        except OSError as e:
+            raise OSError(e.errno, f"the {name} FMU cannot be built into {str(folder)!r}: "
+                                   f"{e.strerror or e}") from None
     return path

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import pandas as pd
 
 from master.component import Value, tuple_getter
-from master.errors import ConfigurationError, InterruptError, MasterError, StepError
+from master.errors import ConfigurationError, InterruptError, MasterError, StepError, WriteError
 from master.interrupt import check, deferred, pending
 from master.system import System
 from master.trace import TraceWriter
@@ -360,7 +360,11 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
                     "wall_time_s": timed.total,
                     "components": {n: str(getattr(c, "path", type(c).__name__))
                                    for n, c in comps.items()}}
-            writer.close(meta)
+            try:
+                writer.close(meta)
+            except WriteError as e:  # the trace's own failure first, then the meta's
+                failure = WriteError(f"{failure}; {e}") if isinstance(failure, WriteError) \
+                    else failure or e
         late = pending()
     result = Result(writer, settings.algorithm, order, timed.total, error, ended, writer.count)
     if failure is None and late is not None:  # the run completed; the signal still stops

@@ -43,6 +43,11 @@ class StepError(MasterError, RuntimeError):
         self.time = time
 
 
+class WriteError(MasterError, OSError):
+    """A file the master writes could not be written (a full disk, a file size limit): the
+    message names the file, the reason and where the part written so far is kept."""
+
+
 class InterruptError(BaseException):
     """A run or a command was stopped by SIGINT or SIGTERM.
 

@@ -3,10 +3,14 @@
 The CSV follows the FMI cross-check conventions: comma separated, header names quoted,
 plain float literals (shortest round-trip ``repr``), booleans as 0/1, integers exact (64-bit
 included). Strings are quoted CSV fields (``"`` doubled); Binary values are hex. It is written
-incrementally, so a run that fails at step k leaves rows 0..k on disk; the sidecar
-``<name>.meta.json`` says how the run ended and the type of every column, which
-:func:`read_trace` uses to read the values back exactly. Parquet is streamed by row groups
-beside it; neither keeps the run in memory.
+incrementally under a temporary name (``trace.csv.part``; Parquet ``trace.parquet.part``,
+streamed by row groups), so neither keeps the run in memory, and renamed into place when the
+run ends, however it ends: a run that fails at step k leaves rows 0..k, and a reader never
+sees half a file under the final name. The sidecar ``<name>.meta.json`` (written the same
+way) says how the run ended and the type of every column, which :func:`read_trace` uses to
+read the values back exactly. Where a file cannot be written (a full disk), the run fails
+with :class:`~master.errors.WriteError` naming it, what was written stays under its ``.part``
+name, and the meta, when it can still be written, says which file failed and why.
 """
 
 from __future__ import annotations
@@ -15,15 +19,50 @@ import json
 import math
 import os
 import time as _time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from master.component import Value
+from master.errors import WriteError
+
+#: Suffix of a file being written (renamed to its final name when complete).
+PART = ".part"
 
 #: Seconds between flushes of the CSV file (and at the end, a failure, an interruption).
 FLUSH_EVERY = 0.5
+
+
+def part(path: Path) -> Path:
+    """The temporary name ``path`` is written under."""
+    return path.with_name(path.name + PART)
+
+
+def write_text(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` under its temporary name and rename it into place: a
+    reader sees the previous file or the whole new one, never half.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    text : str
+        Its content.
+
+    Raises
+    ------
+    WriteError
+        Naming the file and the reason (the temporary file is removed).
+    """
+    path = Path(path)
+    try:
+        part(path).write_text(text)
+        os.replace(part(path), path)
+    except OSError as e:
+        part(path).unlink(missing_ok=True)
+        raise WriteError(f"{str(path)!r} cannot be written: {e.strerror or e}") from None
 
 
 def format_value(value: Value) -> str:
@@ -112,19 +151,46 @@ class TraceWriter:
         self._file = None
         self._parquet = None
         self._flushed = _time.monotonic()
+        #: Why writing failed (the file and the reason), ``None`` while it has not.
+        self.failed: str | None = None
         if self.path is not None:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._file = open(self.path, "w", newline="\n")  # noqa: SIM115 - closed in close()
-            self._file.write(",".join(f'"{c}"' for c in ["time", *self.columns]) + "\n")
-            self._file.flush()
+            self.parquet_path = self.path.with_suffix(".parquet") if parquet else None
+            with self._writing(self.path):
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self._file = open(part(self.path), "w", newline="\n")  # noqa: SIM115
+                self._file.write(",".join(f'"{c}"' for c in ["time", *self.columns]) + "\n")
+                self._file.flush()
             if parquet:
                 try:
                     import pyarrow.parquet as pq
                 except ImportError:
                     pq = None
                 if pq is not None:
-                    self._parquet = pq.ParquetWriter(self.path.with_suffix(".parquet"),
-                                                     _arrow_schema(self.columns, self.types))
+                    with self._writing(self.parquet_path):
+                        self._parquet = pq.ParquetWriter(
+                            part(self.parquet_path), _arrow_schema(self.columns, self.types))
+
+    @contextmanager
+    def _writing(self, target: Path):
+        """Turn an ``OSError`` while writing ``target`` into a :class:`WriteError` naming it,
+        after closing the files (what was written stays under the ``.part`` names)."""
+        try:
+            yield
+        except OSError as e:
+            self.failed = (f"{str(target)!r} cannot be written: {e.strerror or e}; the rows "
+                           f"written so far are in {str(part(target))!r}")
+            self._abandon()
+            raise WriteError(self.failed) from None
+
+    def _abandon(self) -> None:
+        """Close the files after a failed write, ignoring further errors."""
+        for f in (self._file, self._parquet):
+            try:
+                if f is not None:
+                    f.close()
+            except (OSError, ValueError):
+                pass
+        self._file = self._parquet = None
 
     def append(self, time: float, values: list[Value]) -> None:
         """Add one row (``values`` in :attr:`columns` order); the CSV is flushed at least
@@ -134,15 +200,17 @@ class TraceWriter:
         if self.keep:
             self.rows.append(row)
         if self._file is not None:
-            self._file.write(",".join(map(format_value, row)) + "\n")
-            now = _time.monotonic()
-            if now - self._flushed > FLUSH_EVERY:
-                self._file.flush()
-                self._flushed = now
+            with self._writing(self.path):
+                self._file.write(",".join(map(format_value, row)) + "\n")
+                now = _time.monotonic()
+                if now - self._flushed > FLUSH_EVERY:
+                    self._file.flush()
+                    self._flushed = now
         if self._parquet is not None:
             self._pending.append(row)
             if len(self._pending) >= ROW_GROUP:
-                self._write_group()
+                with self._writing(self.parquet_path):
+                    self._write_group()
 
     def _write_group(self) -> None:
         import pyarrow as pa
@@ -158,24 +226,52 @@ class TraceWriter:
         kept rows, or else the CSV read back."""
         if self.keep or self.path is None:
             return _frame(self.columns, self.types, self.rows)
-        return read_trace(self.path)
+        return read_trace(part(self.path) if self.failed else self.path)
 
     def close(self, meta: dict | None = None) -> None:
-        """Close the files and write the sidecar ``.meta.json`` (run status, column types)."""
-        if self._parquet is not None:
+        """Close the files, rename them into place and write the sidecar ``.meta.json`` (run
+        status, column types, and ``write_error`` where a file could not be written: then the
+        trace stays under its ``.part`` name, which the meta's ``trace`` names).
+
+        Raises
+        ------
+        WriteError
+            When closing a file fails (its rows stay under the ``.part`` name), or the meta
+            cannot be written.
+        """
+        if self.path is None:
+            return
+        error = None
+        if self.failed is None:
             try:
-                self._write_group()
-            finally:
-                self._parquet.close()
-                self._parquet = None
-        if self._file is not None:
-            self._file.close()
-            self._file = None
-            if meta is not None:
-                meta = {**meta, "rows": self.count,
-                        "columns": dict(zip(self.columns, self.types))}
-                meta_path = self.path.with_suffix(".meta.json")
-                meta_path.write_text(json.dumps(meta, indent=2, default=_jsonable) + "\n")
+                if self._parquet is not None:
+                    with self._writing(self.parquet_path):
+                        self._write_group()
+                        self._parquet.close()
+                        self._parquet = None
+                if self._file is not None:
+                    with self._writing(self.path):
+                        self._file.close()
+                        self._file = None
+                    os.replace(part(self.path), self.path)
+                    if self.parquet_path is not None and part(self.parquet_path).exists():
+                        os.replace(part(self.parquet_path), self.parquet_path)
+            except WriteError as e:
+                error = e
+        self._abandon()
+        if meta is not None:
+            meta = {**meta, "rows": self.count,
+                    "columns": dict(zip(self.columns, self.types)),
+                    "trace": (part(self.path) if self.failed else self.path).name}
+            if self.failed:
+                meta["write_error"] = self.failed
+                if meta.get("completed"):  # the run did, its trace did not
+                    meta.update(completed=False, ended=f"failed writing the trace: "
+                                f"{self.failed}")
+            write_text(self.path.with_suffix(".meta.json"),
+                       json.dumps(meta, indent=2, default=_jsonable) + "\n")
+        if error is not None:
+            raise error
 
 
 def _jsonable(value):

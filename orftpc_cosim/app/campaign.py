@@ -47,6 +47,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from master.trace import part as part_of
+from master.trace import write_text
 from orftpc_cosim.app.scenario import BUILTIN_PLANTS, parse_scenario
 from orftpc_cosim.errors import OrftpcError, ScenarioError
 
@@ -443,7 +445,9 @@ def gather(out: Path, keys: list[str]) -> pd.DataFrame:
     frames = [pd.read_parquet(out / "points" / f"{k}.parquet") for k in keys
               if (out / "points" / f"{k}.parquet").exists()]
     df = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
-    df.to_parquet(out / "results.parquet", index=False)
+    tmp = part_of(out / "results.parquet")
+    df.to_parquet(tmp, index=False)  # beside, then into place: never half a file
+    tmp.replace(out / "results.parquet")
     return df
 
 
@@ -592,7 +596,7 @@ def run_campaign(campaign: Campaign, out: Path, workers: int | None = None,
     from orftpc_cosim.app.axis_names import axis_label
 
     out.mkdir(parents=True, exist_ok=True)
-    (out / "axes.json").write_text(json.dumps(
+    write_text(out / "axes.json", json.dumps(
         {f"axis:{k}": axis_label(k, campaign.base) for k, _ in campaign.axes}, indent=1))
     tasks = tasks_of(campaign, out, traces)
     plants = {t.scenario.get("plant", {}).get("fmu", "QuarterCar") for t in tasks}

@@ -18,7 +18,7 @@ import pandas as pd
 from fmu_models import cached_fmu
 from master import MasterError, Settings, System, load_fmu, run
 from master.interrupt import check
-from master.trace import TraceWriter
+from master.trace import TraceWriter, write_text
 from orftpc_cosim.app.metrics import compute_metrics, controller_metrics
 from orftpc_cosim.app.scenario import BUILTIN_PLANTS, Scenario, Variant
 from orftpc_cosim.blocks.controller import ORFTPCController, Passive, StateFeedbackLQR
@@ -238,5 +238,5 @@ def run_scenario(scn: Scenario, out: Path | None, base: Path, progress=None,
         for row in wide.itertuples(index=True):  # the index is the time
             w.append(row[0], list(row[1:]))
         w.close()
-        (out / "metrics.json").write_text(json.dumps({"variants": res.metrics}, indent=2) + "\n")
+        write_text(out / "metrics.json", json.dumps({"variants": res.metrics}, indent=2) + "\n")
     return res

@@ -68,8 +68,9 @@ def test_an_interrupted_scenario_keeps_its_traces_and_writes_no_metrics(tmp_path
                              "--no-figures"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env={**os.environ, "TMPDIR": str(tmp_path)})
     trace = tmp_path / "o" / "variants" / "first" / "trace.csv"
+    writing = trace.with_name("trace.csv.part")  # the trace under its name while written
     end = time.monotonic() + 60
-    while not (trace.exists() and trace.read_text().count("\n") > 3):
+    while not (writing.exists() and writing.read_text().count("\n") > 3):
         assert time.monotonic() < end and proc.poll() is None
         time.sleep(0.05)
     proc.send_signal(signal.SIGTERM)
@@ -77,6 +78,7 @@ def test_an_interrupted_scenario_keeps_its_traces_and_writes_no_metrics(tmp_path
     assert proc.returncode == 143 and "Traceback" not in err
     assert err.strip().splitlines()[-1].startswith("orftpc-cosim: interrupted (SIGTERM) at t=")
     meta = json.loads(trace.with_suffix(".meta.json").read_text())
-    assert meta["ended"].startswith("interrupted (SIGTERM)")
+    assert meta["ended"].startswith("interrupted (SIGTERM)") and meta["trace"] == "trace.csv"
+    assert trace.read_text().count("\n") == meta["rows"] + 1 and not writing.exists()
     assert not (tmp_path / "o" / "metrics.json").exists()
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith("tmp")] == []

@@ -44,6 +44,20 @@ class SlowToStop(Slow):
         time.sleep(0.2)
 
 
+class Wide(PythonSlave):
+    """Forty outputs, ``y_i = i t``: a trace that grows about 1 KiB per row."""
+
+    def __init__(self, name):
+        super().__init__(name, outputs=[f"y{i}" for i in range(40)])
+        self.t = 0.0
+
+    def get_outputs(self):
+        return {f"y{i}": i * self.t + 0.1 for i in range(40)}
+
+    def do_step(self, t, h):
+        self.t = t + h
+
+
 class Exits(PythonSlave):
     def get_outputs(self):
         return {}
@@ -86,7 +100,7 @@ def test_a_signal_ends_the_run_at_a_communication_point(tmp_path, sig, code):
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     proc = start(system_file(tmp_path, with_fmu=True), tmp_path / "out", tmp)
-    wait_for_rows(tmp_path / "out" / "trace.csv")
+    wait_for_rows(tmp_path / "out" / "trace.csv.part")  # being written
     assert any(tmp.iterdir())  # the FMU is extracted there while it runs
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
@@ -108,7 +122,7 @@ def test_a_second_run_into_the_same_folder_is_refused_naming_the_holder(tmp_path
     system = system_file(tmp_path, with_fmu=False)
     proc = start(system, tmp_path / "out", tmp_path)
     try:
-        wait_for_rows(tmp_path / "out" / "trace.csv")
+        wait_for_rows(tmp_path / "out" / "trace.csv.part")  # being written
         second = start(system, tmp_path / "out", tmp_path, "--overwrite")
         _, err = second.communicate(timeout=60)
         assert second.returncode == 1
@@ -224,7 +238,7 @@ def test_a_second_ctrl_c_during_the_cleanup_still_leaves_a_complete_meta(tmp_pat
     system.write_text('[experiment]\nstop_time = 100.0\nstep = 0.01\n'
                       '[components.slow]\npython = "test_reliability:SlowToStop"\n')
     proc = start(system, tmp_path / "out", tmp_path)
-    wait_for_rows(tmp_path / "out" / "trace.csv")
+    wait_for_rows(tmp_path / "out" / "trace.csv.part")  # being written
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
@@ -232,3 +246,55 @@ def test_a_second_ctrl_c_during_the_cleanup_still_leaves_a_complete_meta(tmp_pat
     meta = json.loads((tmp_path / "out" / "trace.meta.json").read_text())
     assert meta["ended"].startswith("interrupted (SIGINT) at t=")
     assert meta["rows"] == len(read_trace(tmp_path / "out" / "trace.csv"))
+
+
+def _file_size_limit(limit: int):
+    """For the child: files may not grow beyond ``limit`` bytes, and a write past it fails
+    with EFBIG instead of killing the process (as a full disk fails with ENOSPC)."""
+    import resource
+
+    def apply():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return apply
+
+
+@pytest.mark.parametrize("command", ["cosim", "orftpc-cosim"])
+def test_a_trace_that_cannot_be_written_is_kept_as_a_part_and_named(tmp_path, command):
+    """Files may grow to 512 KiB only (the file size limit stands in for a full disk; the plant
+    FMU's largest file, 340 KiB, is extracted, the trace outgrows it): the run
+    fails with one line naming the trace and the reason; the rows written so far stay under
+    ``trace.csv.part``, no ``trace.csv`` or ``trace.parquet`` pretends to be a result, the
+    meta says which file failed, that the run did not complete, and where the rows are."""
+    if command == "cosim":
+        system = tmp_path / "s.toml"
+        system.write_text('[experiment]\nstop_time = 100.0\nstep = 0.01\n'
+                          '[components.wide]\npython = "test_reliability:Wide"\n')
+        args = [sys.executable, "-m", "master.cli", "run", str(system), "--out",
+                str(tmp_path / "out")]
+        folder = tmp_path / "out"
+    else:
+        from fmu_models import cached_fmu
+
+        cached_fmu("QuarterCar")  # built beforehand: the limit is the trace's
+        paper = (Path(__file__).parents[2] / "examples" / "paper.toml").read_text()
+        (tmp_path / "long.toml").write_text(paper.replace("stop_time = 4.0", "stop_time = 40.0"))
+        args = [sys.executable, "-m", "orftpc_cosim.app.cli", "run", str(tmp_path / "long.toml"),
+                "--variant", "passive", "--out", str(tmp_path / "out"), "--quiet",
+                "--no-figures"]
+        folder = tmp_path / "out" / "variants" / "passive"
+    r = subprocess.run(args, capture_output=True, text=True, timeout=300,
+                       preexec_fn=_file_size_limit(512 * 1024),
+                       env={**os.environ, "PYTHONPATH": CHILD_PATH, "TMPDIR": str(tmp_path)})
+    err = r.stderr.strip()
+    assert r.returncode == 1 and "Traceback" not in err and len(err.splitlines()) == 1, err
+    assert f"{str(folder / 'trace.csv')!r} cannot be written: File too large" in err
+    assert "trace.csv.part" in err
+    assert not (folder / "trace.csv").exists() and not (folder / "trace.parquet").exists()
+    kept = (folder / "trace.csv.part").read_text().splitlines()
+    assert len(kept) > 10 and kept[0].startswith('"time"')
+    meta = json.loads((folder / "trace.meta.json").read_text())
+    assert meta["completed"] is False and meta["trace"] == "trace.csv.part"
+    assert "cannot be written: File too large" in meta["write_error"]
+    assert "cannot be written" in meta["ended"]
