@@ -31,7 +31,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from orftpc_cosim.control.lmi import certificate_margin
-from orftpc_cosim.control.problem import mpc_problem
+from orftpc_cosim.control.problem import MPCProblem, mpc_problem
 from orftpc_cosim.control.program import LMIProgram
 from orftpc_cosim.control.solution import (
     SOLVE_PATHS,
@@ -47,6 +47,29 @@ from orftpc_cosim.sdp import solve_well_posed
 
 #: Relative suboptimality of a design solve's selected point (:meth:`RobustMPC.design`).
 DESIGN_DELTA = 1e-5
+
+
+def _zbound(p: MPCProblem, s: float, eps: float) -> np.ndarray:
+    """The bounds on ``(Z_o)_jj`` of the problem scaled to the unit state (state norm ``s``),
+    the outputs normalized by their limits, tightened by ``eps``: ``(1 - eps) / s^2``."""
+    return np.full(p.nz, (1 - eps) / s**2)
+
+
+def _relaxed(p: MPCProblem, s: float, sigma: np.ndarray | None) -> np.ndarray | None:
+    """The output bounds a candidate is certified against: the limits untightened,
+    ``1 / s^2``, plus the soft form's slack ``sigma``; ``None`` without outputs."""
+    if not p.nz:
+        return None
+    return _zbound(p, s, 0.0) + (np.maximum(sigma, 0.0) if sigma is not None else 0.0)
+
+
+def _slack(p: MPCProblem, c: Candidate, s: float) -> float:
+    """How far a soft candidate's certified output bound lies beyond the limit [output
+    units], ``max_j (sqrt((Z_o)_jj) s z_max,j - z_max,j)^+``; 0 for a hard one."""
+    if c.sigma is None:
+        return 0.0
+    bound = np.sqrt(np.maximum(c.Zo.diagonal(), 0.0)) * s * p.zmax
+    return float(np.max(np.maximum(bound - p.zmax, 0.0)))
 
 
 class RobustMPC:
@@ -218,9 +241,9 @@ class RobustMPC:
             gap = bound - m.expr
             cons.append(0.5 * (gap + gap.T) >> prog.eps * np.eye(self.nx))
         eps = self.strict if strict is None else strict
-        zbound = p.zbound(sc, eps) if prog.zbound is not None else None
-        prog.set_values(xn / sc, sc, eps, zbound)
-        what = "robust MPC LMI" + (" with the output limits" if zbound is not None else "")
+        limits = _zbound(p, sc, eps) if prog.zbound is not None else None
+        prog.set_values(xn / sc, sc, eps, limits)
+        what = "robust MPC LMI" + (" with the output limits" if limits is not None else "")
         try:
             # the level's point that rounding cannot move (its optimum is flat): the
             # central-path point of orftpc_cosim.sdp, within delta of the least gamma
@@ -228,14 +251,14 @@ class RobustMPC:
         except InfeasibleLMIError as exc:
             raise InfeasibleLMIError(f"{exc}. " + self._hint(sc)) from None
         c = prog.values("solved")
-        margin = certificate_margin(p, c, xn / sc, sc, p.relaxed(sc, c.sigma))
+        margin = certificate_margin(p, c, xn / sc, sc, _relaxed(p, sc, c.sigma))
         for M, bound in zip(c.M, bounds):
             margin = min(margin, float(np.linalg.eigvalsh(bound - M)[0]))
         if margin < 0:
             raise InfeasibleLMIError(f"{what}: certificate margin {margin:.3g} < 0 (an LMI "
                                      "is violated). " + self._hint(sc))
         return LMISolution(gamma=c.gamma * sc**2, F=np.linalg.solve(c.X.T, c.Y.T).T,
-                           M=[sc**2 * M for M in c.M], margin=margin, slack=p.slack(c, sc))
+                           M=[sc**2 * M for M in c.M], margin=margin, slack=_slack(p, c, sc))
 
     def _certified_gain(self, c: Candidate, d: np.ndarray, sc: float) -> np.ndarray | None:
         """``Y X^-1`` of a candidate that passes the certificate check, else ``None``."""
@@ -246,7 +269,7 @@ class RobustMPC:
             Fn = np.linalg.solve(c.X.T, c.Y.T).T
         except np.linalg.LinAlgError:
             return None
-        margin = certificate_margin(self.p, c, d, sc, self.p.relaxed(sc, c.sigma))
+        margin = certificate_margin(self.p, c, d, sc, _relaxed(self.p, sc, c.sigma))
         return Fn if margin >= 0 else None
 
     def _scaled(self, x) -> tuple[np.ndarray, float]:
@@ -279,15 +302,15 @@ class RobustMPC:
         t0 = time.perf_counter()
         x = np.asarray(x, float).reshape(self.nx)
         xn, sc = self._scaled(x)
-        status, certified, solver_time, iters, slack, path = "skipped", False, 0.0, 0, 0.0, ""
+        status, certified, solver_time, iters, excess, path = "skipped", False, 0.0, 0, 0.0, ""
         if sc >= self.min_norm:
-            zbound = self.p.zbound(sc, self.strict)
-            values = np.r_[xn / sc, sc, 1.0 / sc, zbound]
+            bounds = _zbound(self.p, sc, self.strict)
+            values = np.r_[xn / sc, sc, 1.0 / sc, bounds]
             for prog in (self._hard, self._soft):  # the soft bounds only where hard ones fail
                 if prog is None:
                     break
                 c = solve_chain(prog.solvers, self.chain, values) if self.fast else \
-                    prog.solve_naive(xn / sc, sc, zbound)
+                    prog.solve_naive(xn / sc, sc, bounds)
                 solver_time, iters = solver_time + c.solver_time, iters + c.iterations
                 Fn = self._certified_gain(c, xn / sc, sc)
                 if Fn is not None:
@@ -295,7 +318,7 @@ class RobustMPC:
                     self.F = np.diag(self.umax) @ Fn
                     self.gamma = c.gamma * sc**2
                     status = "optimal" if c.outcome == "solved" else "inaccurate"
-                    slack = self.p.slack(c, sc)
+                    excess = _slack(self.p, c, sc)
                     break
                 status = c.outcome if c.outcome in ("infeasible", "stall") else "uncertified"
         self.counts[status] += 1
@@ -307,5 +330,5 @@ class RobustMPC:
         self.clipped += clipped
         return MPCSolution(u=u, F=self.F.copy(), gamma=self.gamma, status=status,
                            solve_time=time.perf_counter() - t0, solver_time=solver_time,
-                           iterations=iters, certified=certified, slack=slack, path=path,
+                           iterations=iters, certified=certified, slack=excess, path=path,
                            clipped=clipped)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from orftpc_cosim.control.solution import LYAPUNOV, Candidate
+from orftpc_cosim.control.solution import LYAPUNOV
 from orftpc_cosim.errors import DimensionError, SettingError
 from orftpc_cosim.model.lpv import as_matrix
 
@@ -77,51 +77,6 @@ class MPCProblem:
     def nz(self) -> int:
         """Number of constrained outputs."""
         return len(self.zmax)
-
-    def zbound(self, s: float, eps: float) -> np.ndarray:
-        """The bounds on ``(Z_o)_jj`` of the problem scaled to the unit state, the outputs
-        normalized by their limits: ``(1 - eps) / s^2``.
-
-        Parameters
-        ----------
-        s : float
-            The state's norm.
-        eps : float
-            The tightening.
-        """
-        return np.full(self.nz, (1 - eps) / s**2)
-
-    def relaxed(self, s: float, sigma: np.ndarray | None) -> np.ndarray | None:
-        """The output bounds a candidate is certified against: the limits, untightened, in
-        the scaled problem (``1 / s^2``), plus the slack of the soft form; ``None`` without
-        outputs.
-
-        Parameters
-        ----------
-        s : float
-            The state's norm.
-        sigma : ndarray or None
-            The candidate's slack.
-        """
-        if not self.nz:
-            return None
-        return self.zbound(s, 0.0) + (np.maximum(sigma, 0.0) if sigma is not None else 0.0)
-
-    def slack(self, c: Candidate, s: float) -> float:
-        """How far a soft candidate's certified output bound lies beyond the limit [output
-        units]: ``max_j (sqrt((Z_o)_jj) s z_max,j - z_max,j)^+``; 0 for a hard one.
-
-        Parameters
-        ----------
-        c : Candidate
-            The candidate.
-        s : float
-            The state's norm.
-        """
-        if c.sigma is None:
-            return 0.0
-        bound = np.sqrt(np.maximum(c.Zo.diagonal(), 0.0)) * s * self.zmax
-        return float(np.max(np.maximum(bound - self.zmax, 0.0)))
 
 
 def _psd_sqrt(M: np.ndarray) -> np.ndarray:
