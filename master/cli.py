@@ -7,31 +7,33 @@ User errors print one message and exit 1 without a traceback.
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
-import tempfile
 from pathlib import Path
 
 from master.errors import MasterError
-from master.interrupt import run_guarded
+from master.interrupt import from_the_first_line, run_guarded
 
 
 def _run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from master.cosim import run
-    from master.outdir import claimed
+    from master.outdir import claimed, scratch
     from master.systemfile import load_system
 
     overrides = {k: v for k, v in (("start_time", args.start_time), ("stop_time", args.stop_time),
                                    ("step", args.step), ("algorithm", args.algorithm))
                  if v is not None}
-    with tempfile.TemporaryDirectory(prefix="cosim-ssp-") as tmp:
+    tmp = None  # an SSP's unpacked archive
+    try:
         if Path(args.system).suffix.lower() in (".ssp", ".ssd"):
             from master.ssp import load_ssp
 
             if args.max_extract <= 0:
                 raise ValueError(f"--max-extract {args.max_extract:g} is invalid; expected "
                                  "a size > 0 in MB")
+            tmp = scratch("cosim-ssp-")
             system, settings = load_ssp(args.system, tmp, fmu_log=args.fmu_log,
                                         max_extract=int(args.max_extract * 1024**2),
                                         **overrides)
@@ -42,6 +44,9 @@ def _run(args: argparse.Namespace) -> int:
         with claimed(args.out, ["trace.csv", "trace.parquet", "trace.meta.json", "trace.mat"],
                      args.overwrite) as out:
             result = run(system, settings, out_csv=out / "trace.csv", parquet=True)
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
     print(f"{result.rows} rows, {settings.algorithm}, order {result.order}, "
           f"{result.ended}; trace: {out / 'trace.csv'}")
     for name, t in result.wall_time.items():
@@ -97,6 +102,10 @@ def _convert(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``cosim``."""
+    return from_the_first_line("cosim", lambda: _main(argv))
+
+
+def _main(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(
         prog="cosim", description="Generic FMI co-simulation master: run systems of FMUs and "
                                   "Python slaves, compare traces.",

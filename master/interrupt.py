@@ -70,6 +70,25 @@ def check() -> None:
         raise InterruptError(signum)
 
 
+def from_the_first_line(prog: str, main: Callable[[], int]) -> int:
+    """A command line's ``main`` with a Ctrl-C before :func:`run_guarded` installs its
+    handlers (while the arguments are parsed) ending it as one as well: one line, exit 130,
+    no traceback (nothing has started; SIGTERM's default there ends the process with 143).
+
+    Parameters
+    ----------
+    prog : str
+        The program's name, first on the message.
+    main : callable
+        Parses the arguments and runs the command through :func:`run_guarded`.
+    """
+    try:
+        return main()
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted (SIGINT); nothing was changed", file=sys.stderr)
+        return 128 + signal.SIGINT
+
+
 def run_guarded(prog: str, command: Callable[[], int], user_errors: tuple[type, ...],
                 kept: str) -> int:
     """Run a command-line command: one line on stderr and a non-zero exit for anything that

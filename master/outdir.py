@@ -15,6 +15,7 @@ import fnmatch
 import os
 import shutil
 import sys
+import tempfile
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -126,3 +127,33 @@ def replaced(target: str | os.PathLike, overwrite: bool = False, option: str = "
     finally:
         staged.unlink(missing_ok=True)
 
+
+
+def scratch(prefix: str) -> str:
+    """A new temporary folder ``<tmp>/<prefix><pid>-XXXX`` for this process (FMUs unpacked,
+    an SSP's archive), after removing those of the same prefix whose process is gone: a run
+    killed with SIGKILL cleans nothing up itself, the next one does.
+
+    Parameters
+    ----------
+    prefix : str
+        The folder's kind (``"fmu-"``, ``"cosim-ssp-"``).
+    """
+    root = Path(tempfile.gettempdir())
+    for folder in root.glob(f"{prefix}*-*"):
+        pid = folder.name[len(prefix):].partition("-")[0]
+        if pid.isdigit() and folder.is_dir() and not folder.is_symlink() \
+                and folder.stat().st_uid == os.getuid() and not _alive(int(pid)):
+            shutil.rmtree(folder, ignore_errors=True)
+    return tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}-")
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` exists."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's: alive
+        return True
+    return True

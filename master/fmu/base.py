@@ -12,7 +12,6 @@ import os
 import re
 import shutil
 import sys
-import tempfile
 from collections import deque
 from collections.abc import Callable, Mapping
 from itertools import chain
@@ -32,6 +31,7 @@ from master.fmu.variables import (
     elements_of,
     make_plan,
 )
+from master.outdir import scratch
 
 #: A GUID as exporters write one (8-4-4-4-12 hexadecimal digits, braces optional).
 GUID = re.compile(rb"\{?[0-9a-fA-F]{8}(?:-[0-9a-fA-F]{4}){3}-[0-9a-fA-F]{12}\}?")
@@ -211,7 +211,7 @@ class FMUComponent(Component):
     def setup(self, t0: float) -> None:
         """Extract, instantiate, set start values and initialize at ``t0``."""
         self._time = t0
-        self._unzipdir = tempfile.mkdtemp(prefix="fmu-")
+        self._unzipdir = scratch("fmu-")
         try:
             extract(str(self.path), unzipdir=self._unzipdir)
         except Exception as e:  # noqa: BLE001 - fmpy raises plain exceptions for bad archives

@@ -298,3 +298,44 @@ def test_a_trace_that_cannot_be_written_is_kept_as_a_part_and_named(tmp_path, co
     assert meta["completed"] is False and meta["trace"] == "trace.csv.part"
     assert "cannot be written: File too large" in meta["write_error"]
     assert "cannot be written" in meta["ended"]
+
+
+@pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
+def test_what_a_killed_run_left_in_the_temp_folder_the_next_run_removes(tmp_path):
+    """SIGKILL leaves the run no chance to remove its unpacked FMU; the next run (of any
+    system) removes the folders of processes that are gone, and keeps a live run's."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    killed = start(system_file(tmp_path, with_fmu=True), tmp_path / "out", tmp)
+    wait_for_rows(tmp_path / "out" / "trace.csv.part")
+    left = [p.name for p in tmp.iterdir()]
+    assert left and all(n.startswith(f"fmu-{killed.pid}-") for n in left)
+    killed.kill()
+    killed.communicate(timeout=60)
+    assert [p.name for p in tmp.iterdir()] == left  # nothing cleaned itself up
+    alive = start(system_file(tmp_path, with_fmu=True), tmp_path / "live", tmp)
+    try:
+        wait_for_rows(tmp_path / "live" / "trace.csv.part")
+        names = [p.name for p in tmp.iterdir()]
+        assert names and all(n.startswith(f"fmu-{alive.pid}-") for n in names)
+    finally:
+        alive.send_signal(signal.SIGINT)
+        alive.communicate(timeout=60)
+    assert list(tmp.iterdir()) == []
+
+
+@pytest.mark.parametrize("entry, prog", [("master.cli", "cosim"),
+                                         ("orftpc_cosim.app.cli", "orftpc-cosim")])
+def test_a_ctrl_c_before_the_handlers_is_one_line_and_130(monkeypatch, capsys, entry, prog):
+    """A Ctrl-C while the arguments are parsed (before the command installs its handlers)
+    ends ``main`` like any other: one line, exit 130, no traceback."""
+    import argparse
+    import importlib
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", interrupted)
+    assert importlib.import_module(entry).main(["--help"]) == 130
+    err = capsys.readouterr().err.strip()
+    assert err == f"{prog}: interrupted (SIGINT); nothing was changed"
