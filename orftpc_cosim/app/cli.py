@@ -14,7 +14,7 @@ import warnings
 from pathlib import Path
 
 from master.errors import MasterError
-from master.interrupt import run_guarded
+from master.interrupt import from_the_first_line, run_guarded
 from orftpc_cosim.errors import OrftpcError, SettingError
 
 #: What ``run`` writes into its folder (and ``--overwrite`` replaces), with what ``cosim
@@ -146,6 +146,10 @@ def main(argv: list[str] | None = None) -> int:
     argv : list of str, optional
         Arguments; default ``sys.argv[1:]``.
     """
+    return from_the_first_line("orftpc-cosim", lambda: _main(argv))
+
+
+def _main(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(
         prog="orftpc-cosim",
         description="FMU-based co-simulation of observer-based robust fault-tolerant "
