@@ -166,36 +166,42 @@ def read_ssp(path: str | Path, extract_to: str | Path,
     inside = (extract_to if archive is path else path.parent).resolve()
     members: dict[str, str] = {}  # component -> the archive member it runs
     components: dict[str, tuple[Path, dict]] = {}
-    edges: dict[str, str] = {}  # qualified end connector -> qualified start connector
+    # a connector is (element path, connector name): names may hold dots and brackets
+    # (Modelica's "body.frame_a.f[1]"), so they are never joined to one string and split
+    edges: dict[tuple, tuple] = {}  # end connector -> start connector
     inputs: list[tuple[str, str]] = []  # (component name, connector) of FMU inputs
-    system_connectors: set[str] = set()
+    system_connectors: set[tuple] = set()
     bindings: list[tuple[str, dict]] = []  # (element path prefix, {name: value})
 
-    def qualified(prefix: str, element: str | None, connector: str) -> str:
-        return ".".join(p for p in (prefix, element, connector) if p)
+    def connector(prefix: tuple, element: str | None, name: str) -> tuple:
+        return (prefix + ((element,) if element else ()), name)
 
-    def walk(system: SSDSystem, prefix: str) -> None:
+    def walk(system: SSDSystem, prefix: tuple) -> None:
         for c in system.connectors:
-            system_connectors.add(qualified(prefix, None, c.name))
-        bindings.extend((prefix, v) for v in _binding_values(system, problems))
+            system_connectors.add(connector(prefix, None, c.name))
+        bindings.extend((".".join(prefix), v) for v in _binding_values(system, problems))
         for conn in system.connections:
-            edges[qualified(prefix, conn.endElement, conn.endConnector)] = qualified(
+            edges[connector(prefix, conn.endElement, conn.endConnector)] = connector(
                 prefix, conn.startElement, conn.startConnector)
         for el in system.elements:
-            path_ = qualified(prefix, None, el.name)
+            path_ = prefix + (el.name,)
             if isinstance(el, SSDSystem):
+                if not el.name or re.search(r"[./\\\x00-\x1f]", el.name):
+                    problems.append(f"system name {el.name!r} is not safe in a component's "
+                                    "name; expected no '.', '/', '\\' or control characters")
+                    continue
                 walk(el, path_)
             elif isinstance(el, SSDComponent):
-                name = path_.replace(".", "/")
+                name = "/".join(path_)
                 if (el.type or FMU_TYPE) != FMU_TYPE:
                     problems.append(f"component {name!r} has type {el.type!r}; only FMUs "
                                     f"({FMU_TYPE}) can be run")
                     continue
-                if not el.name or el.name in (".", "..") or re.search(r"[/\\\x00-\x1f]",
-                                                                       el.name):
+                if not el.name or re.search(r"[./\\\x00-\x1f]", el.name):
                     problems.append(f"component name {el.name!r} is not safe as a trace "
-                                    "column or a file name; expected no '/', '\\' or "
-                                    "control characters, and not '.' or '..'")
+                                    "column or a file name; expected no '.' (it separates a "
+                                    "component from its variables), '/', '\\' or control "
+                                    "characters")
                     continue
                 if name in components:
                     problems.append(f"two components are named {name!r}; expected unique "
@@ -215,9 +221,10 @@ def read_ssp(path: str | Path, extract_to: str | Path,
                 components[name] = (src, start)  # src checked once extracted
                 inputs.extend((name, c.name) for c in el.connectors if c.kind == "input")
             else:
-                problems.append(f"element {path_!r} ({type(el).__name__}) is not supported")
+                problems.append(f"element {'.'.join(path_)!r} ({type(el).__name__}) is not "
+                                "supported")
 
-    walk(ssd.system, "")
+    walk(ssd.system, ())
     if archive is path:  # only the FMUs the SSD references, within the size limit
         with zipfile.ZipFile(archive) as zf:
             infos = {str(PurePosixPath(*[p for p in PurePosixPath(i.filename).parts
@@ -251,7 +258,7 @@ def read_ssp(path: str | Path, extract_to: str | Path,
             components[owner][1][full[len(below[owner]) + 1:]] = value
     connections = []
     for comp, conn in inputs:
-        end = f"{comp.replace('/', '.')}.{conn}"
+        end = (tuple(comp.split("/")), conn)
         start, seen = edges.get(end), {end}
         while start in system_connectors and start not in seen:
             seen.add(start)
@@ -259,11 +266,12 @@ def read_ssp(path: str | Path, extract_to: str | Path,
         if start is None:
             continue  # unconnected: the FMU's start value
         if start in system_connectors:
-            problems.append(f"input {comp}.{conn} is driven by the system connector {start!r}, "
-                            "which nothing feeds")
+            where = ".".join(start[0]) or ssd.system.name
+            problems.append(f"input {comp}.{conn} is driven by the connector {start[1]!r} of "
+                            f"system {where!r}, which nothing feeds")
             continue
-        element, _, var = start.rpartition(".")
-        connections.append((f"{element.replace('.', '/')}.{var}", f"{comp}.{conn}"))
+        element, var = start
+        connections.append((f"{'/'.join(element)}.{var}", f"{comp}.{conn}"))
     if problems:
         raise ConfigurationError(problems)
     return SSPSystem(components, connections, _experiment(root))

@@ -123,5 +123,34 @@ class Array3(Fmi3Slave):
         return True
 '''
 
-FMI2 = {"Clock": CLOCK, "Integrator": INTEGRATOR, "Faulty": FAULTY}
+MECH = '''
+from pythonfmu import Fmi2Slave, Fmi2Causality, Fmi2Variability, Real
+
+
+class Mech(Fmi2Slave):
+    """Variables named as Modelica exports them (dots and brackets): body.frame_a.v[1] =
+    body.rate t; over each step, with its input held, body.x += body.frame_b.f[1] h."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.values = {"body.rate": 1.0, "body.frame_a.v[1]": 0.0, "body.frame_b.f[1]": 0.0,
+                       "body.x": 0.0}
+        for name, causality in (("body.rate", Fmi2Causality.parameter),
+                                ("body.frame_a.v[1]", Fmi2Causality.output),
+                                ("body.frame_b.f[1]", Fmi2Causality.input),
+                                ("body.x", Fmi2Causality.output)):
+            extra = {"variability": Fmi2Variability.tunable} \
+                if causality == Fmi2Causality.parameter else {}
+            self.register_variable(Real(
+                name, causality=causality, getter=lambda n=name: self.values[n],
+                setter=lambda v, n=name: self.values.__setitem__(n, v), **extra))
+
+    def do_step(self, current_time, step_size):
+        v = self.values
+        v["body.x"] += v["body.frame_b.f[1]"] * step_size
+        v["body.frame_a.v[1]"] = v["body.rate"] * (current_time + step_size)
+        return True
+'''
+
+FMI2 = {"Clock": CLOCK, "Integrator": INTEGRATOR, "Faulty": FAULTY, "Mech": MECH}
 FMI3 = {"Array3": ARRAY3}

@@ -167,6 +167,87 @@ def test_bare_ssd_with_a_nested_system_and_parameter_files(tmp_path, small_fmus,
     np.testing.assert_allclose(tr["sub/integ.x"], x, rtol=1e-12)
 
 
+MODELICA_SSD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription version="1.0" name="mech"
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">
+  <ssd:System name="top">
+    <ssd:ParameterBindings>
+      <ssd:ParameterBinding>
+        <ssd:ParameterValues>
+          <ssv:ParameterSet version="1.0" name="top">
+            <ssv:Parameters>
+              <ssv:Parameter name="a.body.rate"><ssv:Real value="2.0"/></ssv:Parameter>
+            </ssv:Parameters>
+          </ssv:ParameterSet>
+        </ssd:ParameterValues>
+      </ssd:ParameterBinding>
+    </ssd:ParameterBindings>
+    <ssd:Elements>
+      <ssd:Component name="a" source="fmus/Mech.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="body.frame_a.v[1]" kind="output"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+      </ssd:Component>
+      <ssd:System name="sub">
+        <ssd:Connectors>
+          <ssd:Connector name="port.f[1]" kind="input"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+        <ssd:Elements>
+          <ssd:Component name="b" source="fmus/Mech.fmu">
+            <ssd:Connectors>
+              <ssd:Connector name="body.frame_b.f[1]" kind="input"><ssc:Real/></ssd:Connector>
+              <ssd:Connector name="body.x" kind="output"><ssc:Real/></ssd:Connector>
+            </ssd:Connectors>
+          </ssd:Component>
+        </ssd:Elements>
+        <ssd:Connections>
+          <ssd:Connection startConnector="port.f[1]" endElement="b"
+                          endConnector="body.frame_b.f[1]"/>
+        </ssd:Connections>
+      </ssd:System>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="a" startConnector="body.frame_a.v[1]" endElement="sub"
+                      endConnector="port.f[1]"/>
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0.0" stopTime="1.0"/>
+</ssd:SystemStructureDescription>
+"""
+
+
+def test_connectors_with_modelica_names_are_traced_whole(tmp_path, small_fmus):
+    """Connector and variable names with dots and brackets, as Modelica tools export them
+    (``body.frame_a.v[1]``), through a subsystem connector named the same way
+    (``port.f[1]``) and a binding by dotted path (``a.body.rate``): the input is driven and
+    integrates in closed form."""
+    (tmp_path / "fmus").mkdir()
+    shutil.copy(small_fmus["Mech"], tmp_path / "fmus" / "Mech.fmu")
+    (tmp_path / "mech.ssd").write_text(MODELICA_SSD)
+    assert cosim(["run", str(tmp_path / "mech.ssd"), "--out", str(tmp_path / "out"),
+                  "--step", str(H)]) == 0
+    tr = pd.read_csv(tmp_path / "out" / "trace.csv")
+    np.testing.assert_allclose(tr["a.body.frame_a.v[1]"], 2.0 * T, rtol=1e-12)
+    x = np.r_[0.0, np.cumsum(2.0 * T[:-1] * H)]  # Jacobi: the input of step k is v(t_k)
+    np.testing.assert_allclose(tr["sub/b.body.x"], x, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("name", ["a.b", "x/y"])
+def test_a_component_or_system_name_with_a_separator_is_refused(tmp_path, small_fmus, capsys,
+                                                               name):
+    (tmp_path / "fmus").mkdir()
+    shutil.copy(small_fmus["Mech"], tmp_path / "fmus" / "Mech.fmu")
+    for kind, old in (("component", 'Component name="a"'), ("system", 'System name="sub"')):
+        text = MODELICA_SSD.replace(old, old.split("=")[0] + f'="{name}"')
+        (tmp_path / "bad.ssd").write_text(text)
+        assert cosim(["run", str(tmp_path / "bad.ssd"), "--out", str(tmp_path / kind),
+                      "--step", str(H)]) == 1
+        err = capsys.readouterr().err
+        assert f"{kind} name {name!r} is not safe" in err and "Traceback" not in err
+
+
 def test_export_refuses_components_that_are_not_fmus(tmp_path, small_fmus, capsys):
     shutil.copy(small_fmus["Clock"], tmp_path / "Clock.fmu")
     (tmp_path / "s.toml").write_text('[components.clk]\nfmu = "Clock.fmu"\n'
