@@ -6,9 +6,12 @@ The package follows the loop, one subpackage per role:
 - :mod:`orftpc_cosim.model`: the quarter car, its polytopic LPV model and scheduling;
 - :mod:`orftpc_cosim.estimation`: the observers (one :class:`Observer` interface) and their
   LMI design;
-- :mod:`orftpc_cosim.control`: the robust MPC LMIs, the online and offline MPC, LQR;
+- :mod:`orftpc_cosim.control`: the designed controller over arrays (``design_controller``,
+  ``ORFTPC.step``) and its settings; the robust MPC (its problem data, LMIs, cvxpy program,
+  solvers), the online and offline MPC, LQR;
 - :mod:`orftpc_cosim.blocks`: the co-simulation slaves: controller, sensor faults, road;
-- :mod:`orftpc_cosim.app`: scenarios, the runner, metrics, figures and the CLI.
+- :mod:`orftpc_cosim.app`: scenarios, the runner, metrics, figures, the CLI, and the export
+  of a variant as FMUs with the runtime of its block FMUs.
 
 What a user imports is re-exported here (``__all__``).
 
