@@ -79,6 +79,26 @@ def format_value(value: Value) -> str:
     return repr(float(value))
 
 
+def format_row(row: list[Value]) -> str:
+    """One CSV line of :func:`format_value` literals: a row of floats (the usual one) through
+    ``float.__repr__`` alone, which is what :func:`format_value` writes for a float and
+    raises for anything else (then the row goes value by value).
+
+    Parameters
+    ----------
+    row : list
+        The time and the values.
+    """
+    try:
+        return ",".join(map(float.__repr__, row))
+    except TypeError:  # an integer, boolean, string or bytes value: type by type
+        return ",".join(map(format_value, row))
+
+
+def _by_value(row: list[Value]) -> str:
+    return ",".join(map(format_value, row))
+
+
 #: Rows per Parquet row group (and the most rows a streamed trace holds in memory).
 ROW_GROUP = 16384
 
@@ -153,6 +173,8 @@ class TraceWriter:
         self._flushed = _time.monotonic()
         #: Why writing failed (the file and the reason), ``None`` while it has not.
         self.failed: str | None = None
+        # all-real traces try the float fast path per row; others go value by value
+        self._format = format_row if all(t == "real" for t in self.types) else _by_value
         if self.path is not None:
             self.parquet_path = self.path.with_suffix(".parquet") if parquet else None
             with self._writing(self.path):
@@ -201,7 +223,7 @@ class TraceWriter:
             self.rows.append(row)
         if self._file is not None:
             with self._writing(self.path):
-                self._file.write(",".join(map(format_value, row)) + "\n")
+                self._file.write(self._format(row) + "\n")
                 now = _time.monotonic()
                 if now - self._flushed > FLUSH_EVERY:
                     self._file.flush()
