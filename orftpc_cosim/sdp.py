@@ -30,7 +30,7 @@ How it is computed: Clarabel finds a strictly feasible point (the largest ``t <=
 ``F_k(v) >= t I``, the objective bounded by twice the value of Clarabel's last iterate of
 ``min f``, whatever its status; none: the LMIs are infeasible, the error says so), then the barrier
 method runs in the conic form of the compiled data
-(:class:`~orftpc_cosim.control.compiled.CompiledProblem`): from ``tau = f / nu`` at that
+(:class:`~orftpc_cosim.compiled.CompiledProblem`): from ``tau = f / nu`` at that
 point, ``tau`` divided by 10 per solve down to the fixed point, each solve damped Newton
 steps warm-started from the last. The self-concordant barrier makes Newton's method converge
 from any interior point, quadratically near the minimizer; it stops at a decrement of
@@ -53,7 +53,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy import sparse
 
-from orftpc_cosim.control.compiled import CompiledProblem
+from orftpc_cosim.compiled import CompiledProblem
 from orftpc_cosim.errors import InfeasibleLMIError, SettingError
 
 #: Clarabel's settings for the design's conic solves: the exact path (no chordal

@@ -1,2 +1,3 @@
-"""Robust MPC (method.md 5.2-5.3): the LMIs written once, the online MPC, its compiled
-Clarabel path, the offline (real-time) MPC, and the LQR baseline gain."""
+"""The controller (method.md 4-5): the designed ORFTPC controller over arrays and its
+settings; the robust MPC of 5.2 (its problem data, LMIs, cvxpy program and online solvers),
+the offline (real-time) MPC of 5.3, and the LQR baseline gain."""

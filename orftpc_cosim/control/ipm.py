@@ -1,7 +1,7 @@
 r"""A primal-dual interior-point method for small semidefinite programs, warm-started: the
 robust MPC's online solver (method.md 5.2).
 
-The problem class is the MPC's in Clarabel's conic form (:mod:`~orftpc_cosim.control.compiled`)
+The problem class is the MPC's in Clarabel's conic form (:mod:`~orftpc_cosim.compiled`)
 
 .. math::
 

@@ -5,7 +5,7 @@ The program of an :class:`~orftpc_cosim.control.problem.MPCProblem`: minimize ``
 subject to the LMIs of :func:`~orftpc_cosim.control.lmi.mpc_lmis`, each ``>= strict I``,
 ``diag(Zhat) <= 1 - strict`` and ``diag(Z_o) <= zbound (+ sigma)``. The unit state ``d``, the
 input LMI's ``s``, the disturbance scale and the output bounds are ``cp.Parameter`` s, so
-that the program compiles once (:class:`~orftpc_cosim.control.compiled.CompiledProblem`) and
+that the program compiles once (:class:`~orftpc_cosim.compiled.CompiledProblem`) and
 the online solvers (:mod:`~orftpc_cosim.control.solvers`) re-solve its data with numpy: the
 :class:`~orftpc_cosim.control.solvers.Layout` it builds says where each matrix lies.
 """
@@ -17,7 +17,7 @@ import warnings
 import cvxpy as cp
 import numpy as np
 
-from orftpc_cosim.control.compiled import CompiledProblem
+from orftpc_cosim.compiled import CompiledProblem
 from orftpc_cosim.control.lmi import LMIVariables, mpc_lmis
 from orftpc_cosim.control.problem import MPCProblem
 from orftpc_cosim.control.solution import Candidate

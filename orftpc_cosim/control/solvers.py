@@ -5,7 +5,7 @@ disturbance scale ``1/s`` and the output bounds, concatenated) and returns a
 :class:`~orftpc_cosim.control.solution.Candidate`, ``solve(values, warm=None)``:
 
 - :class:`ClarabelSolver`: Clarabel on the compiled conic data
-  (:class:`~orftpc_cosim.control.compiled.CompiledProblem`);
+  (:class:`~orftpc_cosim.compiled.CompiledProblem`);
 - :class:`InteriorPointSolver`: the warm-started interior-point method of
   :mod:`~orftpc_cosim.control.ipm`, stopped on the central path.
 
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from orftpc_cosim.control.compiled import CompiledProblem
+from orftpc_cosim.compiled import CompiledProblem
 from orftpc_cosim.control.solution import Candidate
 from orftpc_cosim.errors import SettingError
 

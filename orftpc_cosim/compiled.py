@@ -12,7 +12,9 @@ disturbance scale, the output bounds, the tightening) entering the conic program
 parameter entry, by differences at unit parameters) and the few ``Delta A_k`` that are not zero
 (the state's norm in the input LMI), and solves with Clarabel directly: one small product per
 sample instead of cvxpy's canonicalization. This module is the only user of
-cvxpy's internals (``get_problem_data``, the parameter map, ``dims_to_solver_cones``).
+cvxpy's internals (``get_problem_data``, the parameter map, ``dims_to_solver_cones``). It
+sits beside :mod:`~orftpc_cosim.sdp`, below both the designs that use it (the observer's,
+through the well-posed selection) and the MPC's solvers.
 """
 
 from __future__ import annotations
