@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from orftpc_cosim.errors import DimensionError
-from orftpc_cosim.model.lpv import LPVModel, as_matrix, scheduled
+from orftpc_cosim.model.lpv import LPVModel, as_matrix
 
 
 @dataclass
@@ -71,16 +71,6 @@ class Observer(ABC):
         self.L = [as_matrix(f"L[{i}]", g, n, model.ny) for i, g in enumerate(gains)]
         self.preview = preview
         self._last: tuple[np.ndarray, np.ndarray] | None = None  # y_f and rho of k - 1
-
-    def gain(self, rho: Sequence[float]) -> np.ndarray:
-        """Scheduled gain ``L(rho) = sum_r rho_r L_r``.
-
-        Parameters
-        ----------
-        rho : sequence of float
-            Scheduling weights.
-        """
-        return scheduled(rho, self.L)
 
     @abstractmethod
     def make_step(self, y_f, u=None, w=None) -> Estimate:
