@@ -17,6 +17,7 @@ Which solves a setting tries, and in which order, is data (:data:`CHAINS`);
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -65,7 +66,7 @@ class Entry:
         x : ndarray
             A solution vector.
         """
-        size = int(np.prod(self.shape)) if self.T is None else self.T.shape[1]
+        size = math.prod(self.shape) if self.T is None else self.T.shape[1]
         v = x[self.offset:self.offset + size]
         if self.T is None:
             return v.reshape(self.shape, order="F")
