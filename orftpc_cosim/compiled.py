@@ -11,22 +11,75 @@ disturbance scale, the output bounds, the tightening) entering the conic program
 :class:`CompiledProblem` extracts ``c``, ``A_0``, the cones, ``b_0``, ``B_p`` (one column per
 parameter entry, by differences at unit parameters) and the few ``Delta A_k`` that are not zero
 (the state's norm in the input LMI), and solves with Clarabel directly: one small product per
-sample instead of cvxpy's canonicalization. This module is the only user of
-cvxpy's internals (``get_problem_data``, the parameter map, ``dims_to_solver_cones``). It
-sits beside :mod:`~orftpc_cosim.sdp`, below both the designs that use it (the observer's,
-through the well-posed selection) and the MPC's solvers.
+sample instead of cvxpy's canonicalization. This module is the only user of cvxpy's
+internals (``get_problem_data``, the parameter map); only the compilation imports cvxpy, so
+a compiled problem loads and solves with numpy, scipy and Clarabel alone (a designed
+controller's pickle, :mod:`~orftpc_cosim.control.online`). It sits beside
+:mod:`~orftpc_cosim.sdp`, below both the designs that use it (the observer's, through the
+well-posed selection) and the MPC's solvers.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import clarabel
-import cvxpy as cp
 import numpy as np
-from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
-from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
 from scipy import sparse
+
+from orftpc_cosim.errors import SettingError
+
+if TYPE_CHECKING:
+    import cvxpy as cp
+
+
+@dataclass(frozen=True)
+class Cones:
+    """The cone of a compiled problem: the dimensions of its cones, in cvxpy's (and
+    Clarabel's) order of rows.
+
+    Attributes
+    ----------
+    zero, nonneg, exp : int
+        Rows of the zero cone and of the orthant; exponential cones.
+    soc, psd, p3d : tuple
+        Sizes of the second-order cones, orders of the PSD blocks; the 3-d power cones'
+        exponents.
+    """
+
+    zero: int
+    nonneg: int
+    soc: tuple
+    psd: tuple
+    exp: int
+    p3d: tuple
+
+    @classmethod
+    def of(cls, dims) -> Cones:
+        """The cones of cvxpy's ``ConeDims`` (which would need cvxpy to load).
+
+        Parameters
+        ----------
+        dims : cvxpy ConeDims
+            The compiled data's cone dimensions.
+        """
+        if getattr(dims, "pnd", None):
+            raise SettingError("the compiled problem has n-dimensional power cones, which "
+                             "orftpc_cosim does not solve")
+        return cls(int(dims.zero), int(dims.nonneg), tuple(int(n) for n in dims.soc),
+                   tuple(int(n) for n in dims.psd), int(dims.exp),
+                   tuple(float(a) for a in dims.p3d))
+
+    def clarabel(self) -> list:
+        """The cones as Clarabel's objects, in order (as cvxpy's Clarabel interface)."""
+        import clarabel
+
+        cones = [clarabel.ZeroConeT(self.zero)] if self.zero else []
+        cones += [clarabel.NonnegativeConeT(self.nonneg)] if self.nonneg else []
+        cones += [clarabel.SecondOrderConeT(n) for n in self.soc]
+        cones += [clarabel.PSDTriangleConeT(n) for n in self.psd]
+        cones += [clarabel.ExponentialConeT() for _ in range(self.exp)]
+        return cones + [clarabel.PowerConeT(a) for a in self.p3d]
 
 
 @dataclass
@@ -68,6 +121,9 @@ class CompiledProblem:
 
     def __init__(self, problem: cp.Problem, parameters: list, fixed: dict | None = None,
                  solver_options: dict | None = None):
+        import cvxpy as cp  # the compilation only
+        from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
+
         data, _, _ = problem.get_problem_data(cp.CLARABEL)
         pp = data[cp.settings.PARAM_PROB]
         fixed = {p.id: np.array(v) for p, v in (fixed or {}).items()}
@@ -96,17 +152,16 @@ class CompiledProblem:
         self.Bp = np.column_stack(cols) if cols else np.zeros((b0.size, 0))
         self.n_parameters = sum(sizes)
         self.columns = pp.var_id_to_col
-        q = data["c"]
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        for k, v in (solver_options or {}).items():
-            setattr(settings, k, v)
-        self.c, self.A0 = q, sparse.csc_matrix(-A0)
+        self.c, self.A0 = data["c"], sparse.csc_matrix(-A0)
         self._dense = None
-        #: cvxpy's cone dimensions (``zero``, ``nonneg``, ``psd``, ...).
-        self.dims = data[ConicSolver.DIMS]
-        self.cones = dims_to_solver_cones(self.dims)
-        self._data = (sparse.csc_matrix((q.size, q.size)), settings)
+        #: The cone (:class:`Cones`).
+        self.dims = Cones.of(data[ConicSolver.DIMS])
+        #: Clarabel's settings (attribute name -> value).
+        self.solver_options = dict(solver_options or {})
+
+    def __getstate__(self) -> dict:
+        """Pickled without the dense copy of ``A_0`` (rebuilt when first needed)."""
+        return {**self.__dict__, "_dense": None}
 
     def data(self, values: np.ndarray) -> tuple:
         """``A(p)`` (sparse) and ``b(p)`` at the parameter values.
@@ -153,9 +208,15 @@ class CompiledProblem:
         values : ndarray
             The parameters' values, concatenated.
         """
-        P, settings = self._data
+        import clarabel
+
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        for k, v in self.solver_options.items():
+            setattr(settings, k, v)
         A, b = self.data(values)
-        sol = clarabel.DefaultSolver(P, self.c, A, b, self.cones, settings).solve()
+        P = sparse.csc_matrix((self.c.size, self.c.size))
+        sol = clarabel.DefaultSolver(P, self.c, A, b, self.dims.clarabel(), settings).solve()
         return Solve(np.asarray(sol.x), str(sol.status), float(sol.solve_time),
                      int(sol.iterations))
 

@@ -166,9 +166,9 @@ def _rewrite(fmu: Path, target: Path, patch, extra: dict[str, str] | None = None
 
 
 def host_needs(settings) -> str:
-    """What the Python that runs a block FMU must have: numpy and scipy; cvxpy and clarabel
-    for an online MPC (it rebuilds its problem when instantiated); numba for its
-    interior-point solver.
+    """What the Python that runs a block FMU must have: numpy and scipy; clarabel for an
+    online MPC (which carries its compiled program: no cvxpy); numba for its interior-point
+    solver.
 
     Parameters
     ----------
@@ -178,8 +178,8 @@ def host_needs(settings) -> str:
     if getattr(settings, "mpc", "") != "online":
         return "numpy and scipy"
     if getattr(settings, "solver", "") == "ipm":
-        return "numpy, scipy, cvxpy, clarabel and numba"
-    return "numpy, scipy, cvxpy and clarabel"
+        return "numpy, scipy, clarabel and numba"
+    return "numpy, scipy and clarabel"
 
 
 def _block_fmu(name: str, slave, sensors: list[str], sample: float | None, out: Path, *,

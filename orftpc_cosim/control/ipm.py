@@ -192,6 +192,14 @@ class InteriorPoint:
         if _compile:
             compile_kernels()
 
+    def __getstate__(self) -> dict:
+        """Pickled without the structure of the last ``G`` (rebuilt at the next solve)."""
+        return {**self.__dict__, "_pattern": None}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        compile_kernels()
+
     def _sparsity(self, G: np.ndarray) -> tuple:
         """``G``'s structure for the compiled iteration (:func:`structure`, :func:`csr`),
         rebuilt only when its nonzero pattern changes (the MPC's changes only in values):

@@ -27,12 +27,12 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from orftpc_cosim.control.lmi import certificate_margin
 from orftpc_cosim.control.problem import MPCProblem, mpc_problem
-from orftpc_cosim.control.program import LMIProgram
 from orftpc_cosim.control.solution import (
     SOLVE_PATHS,
     SOLVERS,
@@ -43,7 +43,9 @@ from orftpc_cosim.control.solution import (
 )
 from orftpc_cosim.control.solvers import CHAINS, solve_chain
 from orftpc_cosim.errors import InfeasibleLMIError, SettingError
-from orftpc_cosim.sdp import solve_well_posed
+
+if TYPE_CHECKING:
+    from orftpc_cosim.control.program import LMIProgram
 
 #: Relative suboptimality of a design solve's selected point (:meth:`RobustMPC.design`).
 DESIGN_DELTA = 1e-5
@@ -155,11 +157,11 @@ class RobustMPC:
         self.nx, self.nu, self.umax, self.lyapunov = p.nx, p.nu, p.umax, lyapunov
         self.min_norm, self.fast, self.strict, self.solver = min_norm, fast, strict, solver
         self.chain = CHAINS[solver]
-        build = dict(fast=fast, solver=solver, solver_options=solver_options,
-                     ipm_options=ipm_options)
-        self._hard = LMIProgram(p, soft=False, **build)
-        self._soft = LMIProgram(p, soft=True, **build) if p.nz and soft else None
-        self.problem = self._hard.problem
+        self._programs: tuple | None = None
+        #: The online solvers of the hard and the soft program (``None`` without one), by
+        #: name; empty without ``fast``.
+        self.solvers = tuple(prog.solvers if prog is not None else None
+                             for prog in self.programs)
         self.F = np.zeros((p.nu, p.nx))
         self.gamma = float("nan")
         self.counts = dict.fromkeys(STATUS_CODES, 0)
@@ -169,16 +171,29 @@ class RobustMPC:
         #: Samples whose ``u`` the final clipping changed.
         self.clipped = 0
 
+    @property
+    def programs(self) -> tuple[LMIProgram, LMIProgram | None]:
+        """The hard and the soft program in cvxpy (:class:`~orftpc_cosim.control.program.
+        LMIProgram`; ``None`` for the soft one without soft outputs): built with the MPC, and
+        after loading only when :meth:`design` or ``fast=False`` needs them."""
+        if self._programs is None:
+            from orftpc_cosim.control.program import LMIProgram  # design time: cvxpy
+
+            a, p = self._arguments, self.p
+            build = dict(fast=self.fast, solver=self.solver, ipm_options=a["ipm_options"],
+                         solver_options=a["solver_options"])
+            self._programs = (LMIProgram(p, soft=False, **build),
+                              LMIProgram(p, soft=True, **build) if p.nz and a["soft"] else None)
+        return self._programs
+
     def __getstate__(self) -> dict:
-        """Pickled as its arguments and its state between samples (the last certified gain,
-        its bound and the counts): the cvxpy problem is rebuilt on loading, the same."""
-        return dict(arguments=self._arguments, F=self.F, gamma=self.gamma, counts=self.counts,
-                    paths=self.paths, clipped=self.clipped)
+        """Pickled as its arguments, its online solvers (their compiled data, numpy only) and
+        its state between samples (the last certified gain, its bound, the counts, the
+        warm start): it loads and solves without cvxpy."""
+        return {k: v for k, v in self.__dict__.items() if k != "_programs"}
 
     def __setstate__(self, state: dict) -> None:
-        self.__init__(**state["arguments"])
-        self.F, self.gamma, self.counts = state["F"], state["gamma"], state["counts"]
-        self.paths, self.clipped = state["paths"], state["clipped"]
+        self.__dict__.update(state, _programs=None)
 
     @property
     def normalized_vertices(self) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -222,19 +237,23 @@ class RobustMPC:
             When the LMIs have no strictly feasible point, the selection fails, or the
             certificate (or the nesting) fails the eigenvalue check.
         """
-        xn, sc = self._scaled(x)
+        xn = np.asarray(x, float).reshape(self.nx)
+        sc = float(np.linalg.norm(xn))
         if sc == 0:
-            raise InfeasibleLMIError("robust MPC LMI: the state is zero; the problem is "
-                                     "degenerate there (method.md 5.2)")
+            raise InfeasibleLMIError("robust MPC LMI: the state is zero, where the problem is "
+                                     "degenerate (method.md 5.2)")
+        hard, soft = self.programs
         try:
-            return self._design(self._hard, xn, sc, inside, strict)
+            return self._design(hard, xn, sc, inside, strict)
         except InfeasibleLMIError:
-            if self._soft is None:
+            if soft is None:
                 raise
-            return self._design(self._soft, xn, sc, inside, strict)
+            return self._design(soft, xn, sc, inside, strict)
 
     def _design(self, prog: LMIProgram, xn: np.ndarray, sc: float, inside,
                 strict) -> LMISolution:
+        from orftpc_cosim.sdp import solve_well_posed  # design time: cvxpy
+
         p, cons = self.p, list(prog.problem.constraints)
         bounds = [np.asarray(b, float) / sc**2 for b in inside or []]
         for m, bound in zip(prog.Msym, bounds):
@@ -272,10 +291,6 @@ class RobustMPC:
         margin = certificate_margin(self.p, c, d, sc, _relaxed(self.p, sc, c.sigma))
         return Fn if margin >= 0 else None
 
-    def _scaled(self, x) -> tuple[np.ndarray, float]:
-        xn = np.asarray(x, float).reshape(self.nx)
-        return xn, float(np.linalg.norm(xn))
-
     def _hint(self, sc: float) -> str:
         return (f"Likely cause: the state (norm {sc:.3g}) is outside the region where "
                 "|u| <= umax can be certified, or it lies outside the previous ellipsoid; "
@@ -300,17 +315,17 @@ class RobustMPC:
             State.
         """
         t0 = time.perf_counter()
-        x = np.asarray(x, float).reshape(self.nx)
-        xn, sc = self._scaled(x)
+        x = xn = np.asarray(x, float).reshape(self.nx)
+        sc = float(np.linalg.norm(xn))
         status, certified, solver_time, iters, excess, path = "skipped", False, 0.0, 0, 0.0, ""
         if sc >= self.min_norm:
             bounds = _zbound(self.p, sc, self.strict)
             values = np.r_[xn / sc, sc, 1.0 / sc, bounds]
-            for prog in (self._hard, self._soft):  # the soft bounds only where hard ones fail
-                if prog is None:
+            for k, solvers in enumerate(self.solvers):  # soft bounds only where hard ones fail
+                if solvers is None:
                     break
-                c = solve_chain(prog.solvers, self.chain, values) if self.fast else \
-                    prog.solve_naive(xn / sc, sc, bounds)
+                c = solve_chain(solvers, self.chain, values) if self.fast else \
+                    self.programs[k].solve_naive(xn / sc, sc, bounds)
                 solver_time, iters = solver_time + c.solver_time, iters + c.iterations
                 Fn = self._certified_gain(c, xn / sc, sc)
                 if Fn is not None:

@@ -193,6 +193,10 @@ class InteriorPointSolver:
                                  **{"center": CENTRALITY, **(options or {})})
         self._data: tuple | None = None  # the last values and their (G, h)
 
+    def __getstate__(self) -> dict:
+        """Pickled without the last data (rebuilt at the next solve)."""
+        return {**self.__dict__, "_data": None}
+
     @property
     def can_warm(self) -> bool:
         """Whether the last solve left a point to start from."""

@@ -123,9 +123,9 @@ def test_every_exported_fmu_validates_and_describes_itself(exports, fmi):
     assert {v.name: v.start for v in plant.modelVariables}["Ns"] == "200000.0"
 
 
-def test_the_online_controller_says_it_needs_cvxpy(exports):
+def test_the_online_controller_says_it_needs_clarabel_and_numba(exports):
     md = read_model_description(str(exports["dynamic_fault", 2] / "ORFTPCController.fmu"))
-    assert "cvxpy, clarabel and numba" in md.description  # the paper scenario's ipm
+    assert md.description.endswith("numpy, scipy, clarabel and numba")  # the scenario's ipm
 
 
 def test_the_host_needs_numba_only_with_the_interior_point_solver():
@@ -135,8 +135,8 @@ def test_the_host_needs_numba_only_with_the_interior_point_solver():
     from orftpc_cosim.control.settings import ORFTPCSettings
 
     online = ORFTPCSettings(mpc="online", solver="clarabel")
-    assert host_needs(online) == "numpy, scipy, cvxpy and clarabel"
-    assert host_needs(replace(online, solver="ipm")) == "numpy, scipy, cvxpy, clarabel and numba"
+    assert host_needs(online) == "numpy, scipy and clarabel"
+    assert host_needs(replace(online, solver="ipm")) == "numpy, scipy, clarabel and numba"
     assert host_needs(ORFTPCSettings(mpc="online")) == host_needs(replace(online, solver="ipm"))
     assert host_needs(replace(online, mpc="offline", solver="ipm")) == "numpy and scipy"
     assert host_needs(None) == "numpy and scipy"
@@ -158,7 +158,7 @@ def test_the_tunable_parameters_act(exports, tmp_path):
 
 CHECK = """
 import pickle, sys, zipfile
-for name in ("cvxpy", "clarabel", "pandas", "fmpy"):
+for name in sys.argv[2:]:
     sys.modules[name] = None  # importing it raises ImportError
 with zipfile.ZipFile(sys.argv[1]) as z:
     spec = pickle.loads(z.read("resources/block.pkl"))
@@ -168,17 +168,23 @@ print(slave.get_outputs()["u"])
 """
 
 
-def test_the_offline_controller_loads_with_numpy_and_scipy_only(exports):
-    """The designed offline controller unpickles and samples with cvxpy, clarabel, pandas and
-    fmpy unimportable; the online one needs cvxpy (it rebuilds its problem)."""
-    run = [sys.executable, "-c", CHECK]
-    off = subprocess.run(run + [str(exports["dynamic_fault_offline", 2] / "ORFTPCController.fmu")],
-                         capture_output=True, text=True, cwd=ROOT)
-    assert off.returncode == 0, off.stderr
-    assert abs(float(off.stdout)) > 0.0
-    on = subprocess.run(run + [str(exports["dynamic_fault", 2] / "ORFTPCController.fmu")],
-                        capture_output=True, text=True, cwd=ROOT)
-    assert on.returncode != 0 and "cvxpy" in on.stderr
+def test_the_controllers_load_with_what_their_model_description_names(exports):
+    """The designed controllers unpickle and sample with what the host needs
+    (:func:`host_needs`) and nothing else of the package's: the offline one with cvxpy,
+    clarabel, pandas and fmpy unimportable, the online one (ipm) with cvxpy, pandas and fmpy
+    unimportable; with numba blocked too, it fails naming numba."""
+    def sample(variant: str, *blocked: str) -> subprocess.CompletedProcess:
+        fmu = exports[variant, 2] / "ORFTPCController.fmu"
+        return subprocess.run([sys.executable, "-c", CHECK, str(fmu), *blocked],
+                              capture_output=True, text=True, cwd=ROOT)
+
+    for variant, blocked in (("dynamic_fault_offline", ("cvxpy", "clarabel", "pandas", "fmpy")),
+                             ("dynamic_fault", ("cvxpy", "pandas", "fmpy"))):
+        r = sample(variant, *blocked)
+        assert r.returncode == 0, r.stderr
+        assert abs(float(r.stdout)) > 0.0
+    r = sample("dynamic_fault", "cvxpy", "numba")
+    assert r.returncode != 0 and "numba" in r.stderr.splitlines()[-1]
 
 
 def test_the_fmu_bundles_the_package_sources(exports):
