@@ -3,13 +3,17 @@
 :func:`claimed` takes an exclusive lock on ``DIR/.lock`` (``fcntl.flock``, released by the
 kernel when the process ends, however it ends) holding the holder's pid and command. A folder
 that holds a previous run is refused unless ``overwrite``; then the previous run's files are
-removed before the new run writes anything, so a reader never sees a mix. Only the files the
-command writes are removed: a folder with any other file in it is refused. A folder the
-command created and left empty (it failed or was interrupted before writing) is removed.
+moved aside (to a folder ``DIR/.previous-*``, renames that need no space) before the new run
+writes anything, so a reader never sees a mix. They are removed when the new run succeeds;
+when it fails or is interrupted (a full disk among the causes), they stay, whole, in
+``DIR/previous`` beside what the failed run wrote. Only the files the command writes are
+touched: a folder with any other file in it is refused. A folder the command created and
+left empty (it failed or was interrupted before writing) is removed.
 """
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import fnmatch
 import os
@@ -24,13 +28,18 @@ from pathlib import Path
 from master.errors import ConfigurationError
 
 LOCK = ".lock"
+#: Where a failed run leaves the previous run's files, and where a run keeps them meanwhile
+#: (a folder its SIGKILL left behind counts as a previous run's).
+PREVIOUS, ASIDE = "previous", ".previous-"
 
 
 @contextmanager
 def claimed(out: str | os.PathLike, outputs: list[str], overwrite: bool = False,
             option: str = "--out", resume: bool = False) -> Iterator[Path]:
-    """Lock ``out`` for this run and clear the previous run's ``outputs`` (glob patterns);
-    with ``resume``, keep them (a command that continues its previous run).
+    """Lock ``out`` for this run and set the previous run's ``outputs`` (glob patterns; with
+    their ``.part`` files, and what a failed run left in ``previous``) aside, removed when the
+    run succeeds (module docstring); with ``resume``, keep them (a command that continues its
+    previous run).
 
     Raises
     ------
@@ -68,7 +77,8 @@ def claimed(out: str | os.PathLike, outputs: list[str], overwrite: bool = False,
         os.pwrite(fd, f"pid {os.getpid()} ({' '.join(sys.argv[:3])}, started "
                       f"{time.strftime('%Y-%m-%d %H:%M:%S')})\n".encode(), 0)
         entries = sorted(e.name for e in path.iterdir() if e.name != LOCK)
-        ours = [e for e in entries if any(fnmatch.fnmatch(e, p) for p in outputs)]
+        patterns = [*outputs, *(f"{p}.part" for p in outputs), PREVIOUS, f"{ASIDE}*"]
+        ours = [e for e in entries if any(fnmatch.fnmatch(e, p) for p in patterns)]
         foreign = [e for e in entries if e not in ours]
         if foreign:
             raise ConfigurationError(f"{option} {str(path)!r} holds files this command did not "
@@ -79,10 +89,16 @@ def claimed(out: str | os.PathLike, outputs: list[str], overwrite: bool = False,
         if ours and not overwrite:
             raise ConfigurationError(f"{option} {str(path)!r} holds a previous run "
                                      f"({', '.join(ours[:5])}); pass --overwrite to replace it")
-        for e in ours:
-            target = path / e
-            shutil.rmtree(target) if target.is_dir() else target.unlink()
-        yield path
+        aside = _set_aside(path, ours, option)
+        try:
+            yield path
+        except BaseException:
+            if aside is not None:  # the previous result stays
+                with contextlib.suppress(OSError):  # else under its hidden name
+                    os.replace(aside, path / PREVIOUS)
+            raise
+        if aside is not None:
+            shutil.rmtree(aside, ignore_errors=True)
     finally:
         if acquired:  # only the holder removes the lock file
             try:
@@ -92,6 +108,20 @@ def claimed(out: str | os.PathLike, outputs: list[str], overwrite: bool = False,
             except OSError:
                 pass
         os.close(fd)
+
+
+def _set_aside(path: Path, names: list[str], option: str) -> Path | None:
+    """Move the previous run's ``names`` into a new ``path/.previous-*``; ``None`` for none."""
+    if not names:
+        return None
+    try:
+        aside = Path(tempfile.mkdtemp(prefix=ASIDE, dir=path))
+        for name in names:
+            os.replace(path / name, aside / name)
+    except OSError as e:
+        raise ConfigurationError(f"{option} {str(path)!r}: the previous run cannot be moved "
+                                 f"aside ({e.strerror}); nothing of it was removed") from None
+    return aside
 
 
 @contextmanager

@@ -195,13 +195,19 @@ class TraceWriter:
     @contextmanager
     def _writing(self, target: Path):
         """Turn an ``OSError`` while writing ``target`` into a :class:`WriteError` naming it,
-        after closing the files (what was written stays under the ``.part`` names)."""
+        after closing the files: the rows written so far stay in the CSV's ``.part``; the
+        Parquet ``.part``, which lacks its last row groups (and, on a full disk, its footer),
+        is removed."""
         try:
             yield
         except OSError as e:
-            self.failed = (f"{str(target)!r} cannot be written: {e.strerror or e}; the rows "
-                           f"written so far are in {str(part(target))!r}")
+            kept = part(self.path)
+            self.failed = (f"{str(target)!r} cannot be written: {e.strerror or e}; " + (
+                f"the rows written so far are in {str(kept)!r}" if kept.exists() else
+                "no row was written"))
             self._abandon()
+            if self.parquet_path is not None:
+                part(self.parquet_path).unlink(missing_ok=True)
             raise WriteError(self.failed) from None
 
     def _abandon(self) -> None:

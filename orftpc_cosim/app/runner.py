@@ -67,6 +67,43 @@ def build_controller(scn: Scenario, v: Variant):
                             solver_path=s.mpc == "online" and s.solver == "ipm")
 
 
+def _plant(scn: Scenario, base: Path):
+    """The scenario's plant FMU as a component (its model description read, nothing run)."""
+    plant_ref = scn.plant_path(base)
+    fmu = cached_fmu(plant_ref) if plant_ref in BUILTIN_PLANTS else plant_ref
+    return load_fmu("plant", fmu, scn.parameters)
+
+
+def port_problems(scn: Scenario, plant) -> list[str]:
+    """What is wrong with ``[plant.ports]`` against the plant's variables: ``u`` and ``w`` are
+    written, so each must name a real input; the states, ``body_acc`` and ``tire_force`` are
+    read, so each must name a real output.
+
+    Parameters
+    ----------
+    scn : Scenario
+        The scenario (its port mapping).
+    plant : master.fmu.FMUComponent
+        The plant, as loaded.
+    """
+    problems = []
+    for port, name in scn.ports.items():
+        role = "input" if port in ("u", "w") else "output"
+        table = plant.inputs if role == "input" else plant.outputs
+        if name in table and table[name].type == "real":
+            continue
+        kinds = {"input": plant.inputs, "output": plant.outputs,
+                 "parameter": plant.parameters, "local variable": plant.locals}
+        kind = next((f"{table[name].type} {k}" if k == role else k
+                     for k, t in kinds.items() if name in t), None)
+        what = f"{'an' if kind[0] in 'aeiou' else 'a'} {kind}" if kind else "not a variable"
+        choices = [n for n, p in table.items() if p.type == "real"]
+        problems.append(f"plant.ports.{port} = {name!r} is {what} of the plant "
+                        f"{plant.path.name}; expected a real {role} (the plant's: "
+                        f"{', '.join(choices[:8]) or 'none'})")
+    return problems
+
+
 def build_system(scn: Scenario, v: Variant, base: Path) -> System:
     """Road, plant FMU, fault block and controller of variant ``v``, connected by name.
 
@@ -79,9 +116,7 @@ def build_system(scn: Scenario, v: Variant, base: Path) -> System:
     base : Path
         Folder that relative plant paths are resolved against.
     """
-    plant_ref = scn.plant_path(base)
-    fmu = cached_fmu(plant_ref) if plant_ref in BUILTIN_PLANTS else plant_ref
-    plant = load_fmu("plant", fmu, scn.parameters)
+    plant = _plant(scn, base)
     road = RoadBlock("road", scn.road, scn.Ts)
     fault = FaultBlock("fault", len(v.sensors), scn.faults)
     ctrl = build_controller(scn, v)
@@ -171,6 +206,12 @@ def build_systems(scn: Scenario, base: Path, variants: list[str] | None = None
         infeasible, its plant FMU unreadable, a port missing), each named.
     """
     select_variants(scn, variants)
+    try:
+        plant = _plant(scn, base)
+    except (OrftpcError, MasterError):
+        plant = None  # each variant names it
+    if plant is not None and port_problems(scn, plant):
+        raise ScenarioError(port_problems(scn, plant), scn.source)
     systems, problems = {}, []
     for v in scn.variants:
         if variants and v.name not in variants:

@@ -249,6 +249,17 @@ def scenario_cases():
         (SCENARIO + '[plant]\nports = { x3 = "x4" }\n',
          "x3, x4 all name the plant's variable 'x4'"),
         (SCENARIO + '[plant]\nports = { u = "" }\n', "plant.ports.u = '' is empty"),
+        # the roles: u and w are written to the plant, the rest read from it
+        (SCENARIO + '[plant]\nports = { u = "ks" }\n',
+         "s.toml: plant.ports.u = 'ks' is a parameter of the plant QuarterCar.fmu; expected a real "
+         "input (the plant's: u, w)"),
+        (SCENARIO + '[plant]\nports = { x1 = "u", u = "w", w = "x1" }\n',
+         "s.toml: 2 problems:\n  - plant.ports.w = 'x1' is an output of the plant "
+         "QuarterCar.fmu; expected a real input (the plant's: u, w)\n  - plant.ports.x1 = 'u' "
+         "is an input"),
+        (SCENARIO + '[plant]\nports = { tire_force = "nope" }\n',
+         "plant.ports.tire_force = 'nope' is not a variable of the plant QuarterCar.fmu; "
+         "expected a real output (the plant's: x1, x2, x3, x4, body_acc, tire_force)"),
         (SCENARIO.replace('kind = "bump"', 'kind = "sine"\nfrequency = "x"'), "frequency"),
         ("variants = []\n", "variants is empty"),
         ("variants = [5]\n", "variants[0]"),

@@ -300,6 +300,36 @@ def test_a_trace_that_cannot_be_written_is_kept_as_a_part_and_named(tmp_path, co
     assert "cannot be written" in meta["ended"]
 
 
+def test_on_a_full_disk_the_previous_result_stays_whole(tmp_path):
+    """``--overwrite`` into a folder holding a finished run, and the new run's trace outgrows
+    the disk (the file size limit): the previous run's files stay, unchanged, under
+    ``previous/``; the failed run's rows and meta are beside them; nothing is left under a
+    hidden name. The next run that succeeds replaces both."""
+    system = tmp_path / "s.toml"
+    system.write_text('[experiment]\nstop_time = 0.5\nstep = 0.01\n'
+                      '[components.wide]\npython = "test_reliability:Wide"\n')
+    out = tmp_path / "out"
+    args = [sys.executable, "-m", "master.cli", "run", str(system), "--out", str(out)]
+    env = {**os.environ, "PYTHONPATH": CHILD_PATH, "TMPDIR": str(tmp_path)}
+    assert subprocess.run(args, capture_output=True, env=env).returncode == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".lock"}
+    assert set(before) == {"trace.csv", "trace.parquet", "trace.meta.json"}
+    system.write_text(system.read_text().replace("0.5", "100.0"))
+    r = subprocess.run([*args, "--overwrite"], capture_output=True, text=True, env=env,
+                       preexec_fn=_file_size_limit(512 * 1024), timeout=300)
+    assert r.returncode == 1 and "cannot be written: File too large" in r.stderr, r.stderr
+    kept = {p.name: p.read_bytes() for p in (out / "previous").iterdir()}
+    assert kept == before
+    assert sorted(p.name for p in out.iterdir()) == ["previous", "trace.csv.part",
+                                                    "trace.meta.json"]
+    assert not json.loads((out / "trace.meta.json").read_text())["completed"]
+    system.write_text(system.read_text().replace("100.0", "0.3"))
+    assert subprocess.run([*args, "--overwrite"], capture_output=True, env=env).returncode == 0
+    assert sorted(p.name for p in out.iterdir()) == ["trace.csv", "trace.meta.json",
+                                                    "trace.parquet"]
+    assert len(read_trace(out / "trace.csv")) == 31
+
+
 @pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
 def test_what_a_killed_run_left_in_the_temp_folder_the_next_run_removes(tmp_path):
     """SIGKILL leaves the run no chance to remove its unpacked FMU; the next run (of any
@@ -339,3 +369,31 @@ def test_a_ctrl_c_before_the_handlers_is_one_line_and_130(monkeypatch, capsys, e
     assert importlib.import_module(entry).main(["--help"]) == 130
     err = capsys.readouterr().err.strip()
     assert err == f"{prog}: interrupted (SIGINT); nothing was changed"
+
+
+def test_what_an_overwriting_run_sets_aside_it_keeps_unless_it_succeeds(tmp_path):
+    """The previous run's files (a ``.part`` and what a SIGKILLed run left under the hidden
+    name among them) are moved aside: an interrupt keeps them in ``previous/``, whole; a
+    success removes them."""
+    from master.outdir import claimed
+
+    out = tmp_path / "out"
+    (out / ".previous-x1").mkdir(parents=True)
+    (out / ".previous-x1" / "trace.csv").write_text("older")
+    (out / "trace.csv.part").write_text("old")
+    with pytest.raises(ConfigurationError, match=r"holds a previous run \(.previous-x1, "
+                                                 r"trace.csv.part\)"):
+        with claimed(out, ["trace.csv"]):
+            pass
+    with pytest.raises(KeyboardInterrupt):
+        with claimed(out, ["trace.csv"], overwrite=True) as folder:
+            entries = [p.name for p in folder.iterdir() if p.name != ".lock"]
+            assert len(entries) == 1 and entries[0].startswith(".previous-")  # one folder
+            (folder / "trace.csv.part").write_text("new")
+            raise KeyboardInterrupt
+    assert (out / "previous" / "trace.csv.part").read_text() == "old"
+    assert (out / "previous" / ".previous-x1" / "trace.csv").read_text() == "older"
+    assert sorted(p.name for p in out.iterdir()) == ["previous", "trace.csv.part"]
+    with claimed(out, ["trace.csv"], overwrite=True) as folder:
+        (folder / "trace.csv").write_text("newest")
+    assert sorted(p.name for p in out.iterdir()) == ["trace.csv"]
