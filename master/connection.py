@@ -1,8 +1,10 @@
-"""Connections between component ports, declared by name (``"plant.x3" -> "fault.y_true[1]"``).
+"""Connections between component ports, declared by name (``"plant.x3" -> "fault.y_true[1]"``),
+each with what it does to the value on its way (:mod:`master.transform`; nothing by default).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 
@@ -28,10 +30,13 @@ class Endpoint:
 
 @dataclass(frozen=True)
 class Connection:
-    """One scalar connection from an output to an input."""
+    """One scalar connection from an output to an input; ``transform`` maps the output's
+    value to the input's (a unit conversion, a transformation, or both; ``None``: the value
+    itself)."""
 
     source: Endpoint
     target: Endpoint
+    transform: Callable | None = None
 
     def __str__(self) -> str:
         return f"{self.source} -> {self.target}"

@@ -31,6 +31,7 @@ from master.errors import ConfigurationError, InterruptError, MasterError, StepE
 from master.interrupt import check, deferred, pending
 from master.system import System
 from master.trace import TraceWriter
+from master.transform import UnmappedValueError
 
 ALGORITHMS = ("jacobi", "gauss-seidel")
 #: The most communication steps a run takes (a step of 1e-320 s is a typo, not a plan).
@@ -228,7 +229,10 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
     for name, comp in comps.items():
         comp.watch([v for c, v in record_idx if c == name and v not in comp.outputs])
     feeds = {n: [(c.source.component, c.source.variable, c.target.variable)
-                 for c in system.inputs_of(n)] for n in comps}
+                 for c in system.inputs_of(n) if c.transform is None] for n in comps}
+    transformed = {n: [(c.source.component, c.source.variable, c.target.variable, c.transform)
+                       for c in system.inputs_of(n) if c.transform is not None] for n in comps}
+    fed = {n for n in comps if feeds[n] or transformed[n]}
     real_outputs = {}
     for n, c in comps.items():
         reals = [p for p, port in c.outputs.items() if port.type == "real"]
@@ -252,7 +256,14 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
     row_parts = [(c, tuple_getter(vs)) for c, vs in by_component if vs]
 
     def gather(name: str) -> dict[str, Value]:
-        return {dst: values[src][var] for src, var, dst in feeds[name]}
+        got = {dst: values[src][var] for src, var, dst in feeds[name]}
+        for src, var, dst, transform in transformed[name]:
+            try:
+                got[dst] = transform(values[src][var])
+            except UnmappedValueError as e:
+                raise StepError(f"connection {src}.{var} -> {name}.{dst} at t={t:g}: {e}",
+                                name, t) from None
+        return got
 
     def refresh(name: str, at: float) -> None:
         timed.current = name
@@ -299,7 +310,7 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
             stops: list[tuple[float, str]] = []
             if settings.algorithm == "jacobi":
                 for name, comp in comps.items():
-                    if feeds[name] and not (comp.feedthrough and settings.feedthrough):
+                    if name in fed and not (comp.feedthrough and settings.feedthrough):
                         timed(name, comp.set_inputs, gather(name))
                 for name in comps:
                     reached = step(name, t)
@@ -310,7 +321,7 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
             else:
                 for name in order:
                     comp = comps[name]
-                    if feeds[name] and not (comp.feedthrough and settings.feedthrough):
+                    if name in fed and not (comp.feedthrough and settings.feedthrough):
                         timed(name, comp.set_inputs, gather(name))
                     reached = step(name, t)
                     refresh(name, t + h)

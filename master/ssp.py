@@ -4,7 +4,9 @@ system, and export a system file with its FMUs as an ``.ssp`` archive.
 Reading goes through fmpy's SSD reader (:func:`fmpy.ssp.ssd.read_ssd`, which validates the
 file against the SSP 1.0 schema); nested systems are flattened, a component ``c`` inside
 system ``s`` becoming ``s/c``. Connections are traced through the connectors of subsystems
-to the FMU that drives them. Parameter bindings (inline ``ssv:ParameterSet`` or ``.ssv``
+to the FMU that drives them, composing on the way each connection's unit conversion and
+transformation (:mod:`master.transform`; read from the XML, which fmpy's reader skips).
+Parameter bindings (inline ``ssv:ParameterSet`` or ``.ssv``
 files, on components or on systems with dotted names) become start values; where several
 bind the same parameter, the outermost one wins (the integrator configures the parts).
 
@@ -34,6 +36,15 @@ from master.errors import ConfigurationError
 from master.fmu import load_fmu
 from master.outdir import replaced
 from master.system import System
+from master.transform import (
+    KINDS,
+    Linear,
+    Mapping,
+    NamedMapping,
+    Unit,
+    conversion,
+    from_table,
+)
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -95,16 +106,113 @@ def _archive(path: Path, tmp: Path) -> Path:
     return archive
 
 
-def _transformations(root: ET.Element) -> list[str]:
-    """Connections with a transformation (``ssc:LinearTransformation`` and the mappings),
-    which the master does not apply; read from the XML (fmpy's reader skips them)."""
-    out = []
-    for c in root.iter(f"{{{NS['ssd']}}}Connection"):
-        kinds = [child.tag.split("}")[-1] for child in c if child.tag.endswith("Transformation")]
-        if kinds:
-            out.append(f"connection {c.get('startElement') or ''}.{c.get('startConnector')} -> "
-                       f"{c.get('endElement') or ''}.{c.get('endConnector')} has a "
-                       f"{kinds[0]}, which the master does not apply")
+def _transformation(c: ET.Element, where: str, problems: list[str]):
+    """The ``ssc:*Transformation`` of a connection element (fmpy's reader keeps the linear
+    one only): a :mod:`master.transform` object, or ``None``."""
+    for child in c:
+        kind = child.tag.split("}")[-1]
+        if kind == "LinearTransformation":
+            try:
+                return Linear(float(child.get("factor", 1.0)), float(child.get("offset", 0.0)))
+            except (ValueError, ConfigurationError) as e:
+                problems.append(f"{where}: {kind}: {e}")
+                return None
+        if kind in ("BooleanMappingTransformation", "IntegerMappingTransformation",
+                    "EnumerationMappingTransformation"):
+            read = {"Boolean": lambda v: {"true": True, "1": True, "false": False,
+                                          "0": False}[v.strip()],
+                    "Integer": int, "Enumeration": str}[kind[:-len("MappingTransformation")]]
+            table = {}
+            for entry in child.iterfind("ssc:MapEntry", NS):
+                try:
+                    source, target = read(entry.get("source")), read(entry.get("target"))
+                except (KeyError, ValueError, TypeError, AttributeError):
+                    problems.append(f"{where}: {kind} MapEntry source={entry.get('source')!r} "
+                                    f"target={entry.get('target')!r}; expected values of its "
+                                    "type")
+                    return None
+                if source in table:
+                    problems.append(f"{where}: {kind} maps the source {source!r} twice; "
+                                    "expected each source once")
+                    return None
+                table[source] = target
+            if kind.startswith("Enumeration"):
+                return NamedMapping(table)
+            return Mapping("boolean" if kind.startswith("Boolean") else "integer", table)
+    return None
+
+
+def _composed(steps: list):
+    """One function of a path's unit conversions and transformations, in order (``None`` for
+    none): linear ones fold into one; a mapping may not meet another step."""
+    if not steps:
+        return None
+    if all(isinstance(s, Linear) for s in steps):
+        out = steps[0]
+        for s in steps[1:]:
+            out = out.then(s)
+        return out
+    if len(steps) > 1:
+        raise ConfigurationError("a mapping transformation meets a unit conversion or another "
+                                 "transformation on its way; expected one mapping alone")
+    return steps[0]
+
+
+def _unit_name(connector: ET.Element) -> str | None:
+    """The unit a connector's ``ssc:Real`` declares, or ``None``."""
+    real = connector.find("ssc:Real", NS)
+    return real.get("unit") if real is not None and real.get("unit") else None
+
+
+def _wiring(root: ET.Element) -> tuple[dict, dict]:
+    """Read from the XML (fmpy's reader skips both): each connection's transformation element
+    and ``suppressUnitConversion`` by its end connector, and each connector's declared unit,
+    connectors keyed as :func:`read_ssp` keys them."""
+    hops: dict[tuple, tuple] = {}
+    units: dict[tuple, str | None] = {}
+
+    def walk(system: ET.Element, prefix: tuple) -> None:
+        for c in system.iterfind("ssd:Connectors/ssd:Connector", NS):
+            units[(prefix, c.get("name"))] = _unit_name(c)
+        for el in system.iterfind("ssd:Elements/*", NS):
+            path = prefix + (el.get("name"),)
+            if el.tag.split("}")[-1] == "System":
+                walk(el, path)
+            else:
+                for c in el.iterfind("ssd:Connectors/ssd:Connector", NS):
+                    units[(path, c.get("name"))] = _unit_name(c)
+        for c in system.iterfind("ssd:Connections/ssd:Connection", NS):
+            end = (prefix + ((c.get("endElement"),) if c.get("endElement") else ()),
+                   c.get("endConnector"))
+            hops[end] = (c, c.get("suppressUnitConversion") in ("true", "1"))
+
+    walk(root.find("ssd:System", NS), ())
+    return hops, units
+
+
+def _units(root: ET.Element, fmus: list[Path]) -> dict[str, Unit]:
+    """The unit definitions by name: the SSD's ``ssd:Units``, then those of the FMUs' model
+    descriptions that the SSD does not define."""
+    out = {}
+    for u in root.iterfind("ssd:Units/ssc:Unit", NS):
+        base = u.find("ssc:BaseUnit", NS)
+        attrs = {k: float(v) if k in ("factor", "offset") else int(v)
+                 for k, v in (base.attrib if base is not None else {}).items()}
+        out[u.get("name")] = Unit.of(u.get("name"), type("Base", (), attrs))
+    for fmu in fmus:
+        for u in read_model_description(str(fmu), validate=False).unitDefinitions or []:
+            if u.baseUnit is not None and u.name not in out:
+                out[u.name] = Unit.of(u.name, u.baseUnit)
+    return out
+
+
+def _variable_units(fmu: Path) -> dict[str, str]:
+    """The units an FMU's model description gives its variables (or their declared types)."""
+    out = {}
+    for v in read_model_description(str(fmu), validate=False).modelVariables:
+        unit = getattr(v, "unit", None) or getattr(getattr(v, "declaredType", None), "unit", None)
+        if unit:
+            out[v.name] = unit
     return out
 
 
@@ -150,8 +258,9 @@ def read_ssp(path: str | Path, extract_to: str | Path,
         Listing every problem: a file that is not valid SSP 1.0 (with the schema errors),
         components that are not FMUs, two components of one name, a name that is not safe
         as a trace column or a file name, a source outside the archive (or above the
-        ``.ssd``), missing sources, more to extract than ``max_extract``, connections with
-        transformations, system inputs that nothing drives.
+        ``.ssd``), missing sources, more to extract than ``max_extract``, transformations or
+        units that do not apply (:mod:`master.transform`), system inputs that nothing
+        drives.
     """
     path = Path(path)
     if not path.is_file():
@@ -243,7 +352,7 @@ def read_ssp(path: str | Path, extract_to: str | Path,
             components.pop(name, None)
     with zipfile.ZipFile(archive) as zf:
         root = ET.fromstring(zf.read("SystemStructure.ssd"))
-    problems += _transformations(root)
+    hops, declared = _wiring(root)
     # system-level bindings name variables by their dotted path below the system
     for prefix, values in reversed(bindings):  # inner systems first: the outer binding wins
         below = {n: n.replace("/", ".")[len(prefix) + 1 if prefix else 0:] for n in components
@@ -256,12 +365,25 @@ def read_ssp(path: str | Path, extract_to: str | Path,
                 continue
             owner = max(owners, key=len)  # variable names may contain dots themselves
             components[owner][1][full[len(below[owner]) + 1:]] = value
+    variable_units: dict[str, dict] = {}  # component -> its FMU's variable units, when asked
+
+    def unit_of(c: tuple) -> str | None:
+        """A connector's unit: declared in the SSD, else its FMU variable's."""
+        name = "/".join(c[0])
+        if declared.get(c) or name not in components:
+            return declared.get(c)
+        if name not in variable_units:
+            variable_units[name] = _variable_units(components[name][0])
+        return variable_units[name].get(c[1])
+
+    defs: dict[str, Unit] | None = None
     connections = []
     for comp, conn in inputs:
         end = (tuple(comp.split("/")), conn)
-        start, seen = edges.get(end), {end}
+        path, start, seen = [end], edges.get(end), {end}
         while start in system_connectors and start not in seen:
             seen.add(start)
+            path.append(start)
             start = edges.get(start, start)
         if start is None:
             continue  # unconnected: the FMU's start value
@@ -271,7 +393,34 @@ def read_ssp(path: str | Path, extract_to: str | Path,
                             f"system {where!r}, which nothing feeds")
             continue
         element, var = start
-        connections.append((f"{'/'.join(element)}.{var}", f"{comp}.{conn}"))
+        label = f"connection {'/'.join(element)}.{var} -> {comp}.{conn}"
+        steps = []  # from the output to the input: per connection, units, transformation
+        nodes = [start, *reversed(path)]
+        carried = unit_of(start)  # a connector that declares no unit carries its feed's
+        for dst in nodes[1:]:
+            element_, suppress = hops[dst]
+            units, carried = (carried, unit_of(dst) or carried), unit_of(dst) or carried
+            if not suppress and all(units) and units[0] != units[1]:
+                defs = _units(root, [s for s, _ in components.values()]) if defs is None \
+                    else defs
+                missing = [u for u in units if u not in defs]
+                if missing:
+                    problems.append(f"{label}: unit {missing[0]!r} is not defined (neither in "
+                                    "the SSD's Units nor in the FMUs' UnitDefinitions); "
+                                    f"expected a definition to convert {units[0]!r} to "
+                                    f"{units[1]!r}")
+                    continue
+                try:
+                    steps.append(conversion(defs[units[0]], defs[units[1]], label))
+                except ConfigurationError as e:
+                    problems += e.problems
+            steps.append(_transformation(element_, label, problems))
+        try:
+            transform = _composed([s for s in steps if s is not None and s != Linear()])
+        except ConfigurationError as e:
+            problems.append(f"{label}: {e}")
+            continue
+        connections.append((f"{'/'.join(element)}.{var}", f"{comp}.{conn}", transform))
     if problems:
         raise ConfigurationError(problems)
     return SSPSystem(components, connections, _experiment(root))
@@ -329,6 +478,21 @@ def load_ssp(path: str | Path, extract_to: str | Path, fmu_log: bool = False,
                         algorithm=str(exp.get("algorithm", "jacobi")),
                         record=exp.get("record"))
     return system, settings
+
+
+def _write_transformation(connection: ET.Element, transform, q) -> None:
+    """Write a :mod:`master.transform` object as the connection's ``ssc:*Transformation``."""
+    if isinstance(transform, Linear):
+        ET.SubElement(connection, q("ssc", KINDS["linear"]),
+                      {"factor": repr(transform.factor), "offset": repr(transform.offset)})
+        return
+    kind = "enumeration" if isinstance(transform, NamedMapping) else transform.kind
+    element = ET.SubElement(connection, q("ssc", KINDS[kind]))
+    text = (lambda v: "true" if v else "false") if kind == "boolean" else str
+    table = transform.names if isinstance(transform, NamedMapping) else transform.table
+    for source, target in table.items():
+        ET.SubElement(element, q("ssc", "MapEntry"), {"source": text(source),
+                                                      "target": text(target)})
 
 
 def export_ssp(system_file: str | Path, out: str | Path, overwrite: bool = False) -> Path:
@@ -405,8 +569,11 @@ def export_ssp(system_file: str | Path, out: str | Path, overwrite: bool = False
         except (KeyError, ValueError):
             raise ConfigurationError(f"connections[{i}] needs 'from' and 'to' as "
                                      "'component.variable'") from None
-        ET.SubElement(connections, q("ssd", "Connection"), {
+        element = ET.SubElement(connections, q("ssd", "Connection"), {
             "startElement": se, "startConnector": sc, "endElement": ee, "endConnector": ec})
+        if "transformation" in c:
+            _write_transformation(element, from_table(c["transformation"],
+                                                      f"connections[{i}].transformation"), q)
     exp = data.get("experiment", {})
     de = ET.SubElement(root, q("ssd", "DefaultExperiment"), {
         "startTime": repr(float(exp.get("start_time", 0.0))),

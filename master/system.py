@@ -14,6 +14,7 @@ from collections.abc import Iterable, Sequence
 from master.component import CARRIED_TYPES, Component
 from master.connection import Connection, Endpoint
 from master.errors import ConfigurationError
+from master.transform import NamedMapping
 
 
 def _expand(component: Component, variable: str, ports: dict) -> list[str] | None:
@@ -39,10 +40,13 @@ class System:
     ----------
     components : sequence of Component
         Participants, with unique names; their order is the declaration order.
-    connections : iterable of (source, target)
+    connections : iterable of (source, target) or (source, target, transform)
         Each side ``"component.variable"`` or a list of them; a variable that names an array
         stands for all of its elements ``name[1..n]``. Sides of equal length pair element by
-        element; a single source fans out to every target.
+        element; a single source fans out to every target. ``transform`` (a
+        :class:`~master.transform.Linear`, :class:`~master.transform.Mapping` or
+        :class:`~master.transform.NamedMapping`, or any function of the value) applies to
+        each element; the first three are checked against the ends' types.
 
     Raises
     ------
@@ -51,7 +55,7 @@ class System:
     """
 
     def __init__(self, components: Sequence[Component],
-                 connections: Iterable[tuple[str | list[str], str | list[str]]] = ()):
+                 connections: Iterable[tuple] = ()):
         self.components: dict[str, Component] = {}
         problems: list[str] = []
         for c in components:
@@ -62,8 +66,8 @@ class System:
                                 "name without '.'")
             self.components[c.name] = c
         self.connections: list[Connection] = []
-        for source, target in connections:
-            problems += self._resolve(source, target)
+        for source, target, *transform in connections:
+            problems += self._resolve(source, target, *transform)
         problems += self._check_inputs()
         self.feedthrough_order: list[str] = []
         if not problems:
@@ -106,7 +110,8 @@ class System:
             out += [(end.component, n, ports[n]) for n in names]
         return out
 
-    def _resolve(self, source: str | list[str], target: str | list[str]) -> list[str]:
+    def _resolve(self, source: str | list[str], target: str | list[str],
+                 transform=None) -> list[str]:
         label = f"{source} -> {target}"
         problems: list[str] = []
         srcs = self._side(source, "outputs", label, problems)
@@ -121,6 +126,22 @@ class System:
         for (sc, s, sp), (dc, d, dp) in zip(srcs, dsts):
             st, dt = sp.type, dp.type
             conn = Connection(Endpoint(sc, s), Endpoint(dc, d))
+            kinds = getattr(transform, "kinds", None)
+            if kinds is not None and (st not in kinds or dt not in kinds):
+                problems.append(f"connection {conn} joins an output of type {st} to an input "
+                                f"of type {dt}; its {type(transform).__name__} transformation "
+                                f"applies to {' and '.join(kinds)} variables")
+                continue
+            if isinstance(transform, NamedMapping):
+                try:
+                    fn = transform.resolved(self.components[sc], s, self.components[dc], d,
+                                            f"connection {conn}")
+                except ConfigurationError as e:
+                    problems += e.problems
+                    continue
+                conn = Connection(conn.source, conn.target, fn)
+            elif transform is not None:
+                conn = Connection(conn.source, conn.target, transform)
             if st not in CARRIED_TYPES or dt not in CARRIED_TYPES:
                 bad, bt = (s, st) if st not in CARRIED_TYPES else (d, dt)
                 problems.append(f"connection {conn}: variable {bad!r} is of type {bt}, which a "

@@ -23,6 +23,7 @@
     [[connections]]
     from = "plant.y"
     to = "ctrl.y"
+    transformation = { kind = "linear", factor = 3.6 }   # optional (master.transform)
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from master.cosim import Settings
 from master.errors import ConfigurationError
 from master.fmu import load_fmu
 from master.system import System
+from master.transform import from_table
 
 
 def _parse(text: str, kind: str):
@@ -182,11 +184,11 @@ def _python_component(name: str, spec: str, params: dict):
                                  f"{type(e).__name__}: {e}") from None
 
 
-def _type_csv_columns(comps: list, conns: list[tuple[str, str]]) -> list[str]:
+def _type_csv_columns(comps: list, conns: list[tuple]) -> list[str]:
     """Each CSV column adopts the type of the input it is connected to."""
     by_name = {c.name: c for c in comps}
     problems = []
-    for src, dst in conns:
+    for src, dst, *_ in conns:
         (sc, _, col), (dc, _, var) = (str(src).partition("."), str(dst).partition("."))
         csv, target = by_name.get(sc), by_name.get(dc)
         if isinstance(csv, CSVInput) and col in csv.outputs and target is not None \
@@ -294,9 +296,11 @@ def load_system(path: str | Path, fmu_log: bool = False) -> tuple[System, Settin
         problems.append(f"connections = {links!r} is invalid; expected [[connections]] tables")
         links = []
     for i, c in enumerate(links):
-        if not isinstance(c, dict) or set(c) != {"from", "to"}:
+        if not isinstance(c, dict) or not {"from", "to"} <= set(c) <= {"from", "to",
+                                                                        "transformation"}:
             got = sorted(c) if isinstance(c, dict) else repr(c)
-            problems.append(f"connections[{i}] needs exactly 'from' and 'to'; got {got}")
+            problems.append(f"connections[{i}] needs 'from' and 'to' (and optionally "
+                            f"'transformation'); got {got}")
             continue
         sides = [c["from"], c["to"]]
         if not all(isinstance(v, str) or (isinstance(v, list) and v
@@ -305,7 +309,14 @@ def load_system(path: str | Path, fmu_log: bool = False) -> tuple[System, Settin
             problems.append(f"connections[{i}]: from = {c['from']!r}, to = {c['to']!r}; "
                             "expected 'component.variable' strings or lists of them")
             continue
-        conns.append((c["from"], c["to"]))
+        if "transformation" not in c:
+            conns.append((c["from"], c["to"]))
+            continue
+        try:
+            conns.append((c["from"], c["to"], from_table(c["transformation"],
+                                                         f"connections[{i}].transformation")))
+        except ConfigurationError as e:
+            problems += e.problems
     problems += _type_csv_columns(comps, conns)
     if problems:
         for c in comps:

@@ -261,8 +261,13 @@ def test_export_refuses_components_that_are_not_fmus(tmp_path, small_fmus, capsy
 @pytest.mark.parametrize("edit, message", [
     (lambda t: t.replace(' endConnector="in"/>', "/>"), "not a valid SSP 1.0"),
     (lambda t: t.replace('endConnector="in"/>', 'endConnector="in">'
-                         '<ssc:LinearTransformation factor="2"/></ssd:Connection>'),
-     "LinearTransformation, which the master does not apply"),
+                         '<ssc:LinearTransformation factor="0"/></ssd:Connection>'),
+     "LinearTransformation: a linear transformation needs a finite factor other than 0"),
+    (lambda t: t.replace('endConnector="in"/>', 'endConnector="in">'
+                         '<ssc:BooleanMappingTransformation><ssc:MapEntry source="true" '
+                         'target="false"/></ssc:BooleanMappingTransformation>'
+                         '</ssd:Connection>'),
+     "its Mapping transformation applies to boolean variables"),
     (lambda t: t.replace("fmus/Clock.fmu", "fmus/Missing.fmu"), "Missing.fmu"),
     (lambda t: t.replace('name="clk.rate"', 'name="nobody.rate"'), "names no component"),
     (lambda t: t.replace('stopTime="1.0"/>', 'stopTime="1.0"><ssd:Annotations>'
