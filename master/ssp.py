@@ -7,7 +7,8 @@ system ``s`` becoming ``s/c``. Connections are traced through the connectors of 
 to the FMU that drives them, composing on the way each connection's unit conversion and
 transformation (:mod:`master.transform`; read from the XML, which fmpy's reader skips).
 Parameter bindings (inline ``ssv:ParameterSet`` or ``.ssv``
-files, on components or on systems with dotted names) become start values; where several
+files, on components or on systems with dotted names; renamed and transformed by their
+``ssm:ParameterMapping``, inline or an ``.ssm`` file) become start values; where several
 bind the same parameter, the outermost one wins (the integrator configures the parts).
 
 SSP 1.0 has no field for the communication step or the master algorithm: they are written
@@ -42,6 +43,7 @@ from master.transform import (
     Mapping,
     NamedMapping,
     Unit,
+    UnmappedValueError,
     conversion,
     from_table,
 )
@@ -50,6 +52,7 @@ NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping",
     "cosim": "https://orftpc-cosim.org/ssp/experiment",
 }
 #: Annotation type carrying the master's experiment settings.
@@ -89,7 +92,8 @@ def _value(kind: str | None, text: str):
 
 def _archive(path: Path, tmp: Path) -> Path:
     """``path`` itself for an ``.ssp``; for a bare ``.ssd``, an archive holding it (as
-    ``SystemStructure.ssd``) and the ``.ssv`` files it references, for fmpy's reader."""
+    ``SystemStructure.ssd``) and the ``.ssv`` and ``.ssm`` files it references in its
+    folder or below, for fmpy's reader."""
     if zipfile.is_zipfile(path):
         return path
     archive = tmp / "system.ssp"
@@ -99,10 +103,12 @@ def _archive(path: Path, tmp: Path) -> Path:
         raise ConfigurationError(f"SSD file {str(path)!r} is not valid XML: {e}") from None
     with zipfile.ZipFile(archive, "w") as zf:
         zf.write(path, "SystemStructure.ssd")
-        for b in root.iter(f"{{{NS['ssd']}}}ParameterBinding"):
+        for b in [*root.iter(f"{{{NS['ssd']}}}ParameterBinding"),
+                  *root.iter(f"{{{NS['ssd']}}}ParameterMapping")]:
             src = b.get("source")
-            if src and (path.parent / src).is_file():
-                zf.write(path.parent / src, src)
+            here = path.parent.resolve()
+            if src and (here / src).resolve().is_relative_to(here) and (here / src).is_file():
+                zf.write(here / src, src)
     return archive
 
 
@@ -288,7 +294,8 @@ def read_ssp(path: str | Path, extract_to: str | Path,
     def walk(system: SSDSystem, prefix: tuple) -> None:
         for c in system.connectors:
             system_connectors.add(connector(prefix, None, c.name))
-        bindings.extend((".".join(prefix), v) for v in _binding_values(system, problems))
+        bindings.extend((".".join(prefix), v)
+                        for v in _binding_values(system, mappings.get(prefix, []), problems))
         for conn in system.connections:
             edges[connector(prefix, conn.endElement, conn.endConnector)] = connector(
                 prefix, conn.startElement, conn.startConnector)
@@ -325,7 +332,7 @@ def read_ssp(path: str | Path, extract_to: str | Path,
                     continue
                 members[name] = str(PurePosixPath(*[p for p in relative.parts if p != "."]))
                 start: dict = {}
-                for values in _binding_values(el, problems):
+                for values in _binding_values(el, mappings.get(path_, []), problems):
                     start.update(values)
                 components[name] = (src, start)  # src checked once extracted
                 inputs.extend((name, c.name) for c in el.connectors if c.kind == "input")
@@ -333,6 +340,9 @@ def read_ssp(path: str | Path, extract_to: str | Path,
                 problems.append(f"element {'.'.join(path_)!r} ({type(el).__name__}) is not "
                                 "supported")
 
+    with zipfile.ZipFile(archive) as zf:
+        root = ET.fromstring(zf.read("SystemStructure.ssd"))
+    mappings = _mappings(root, archive, problems)
     walk(ssd.system, ())
     if archive is path:  # only the FMUs the SSD references, within the size limit
         with zipfile.ZipFile(archive) as zf:
@@ -350,8 +360,6 @@ def read_ssp(path: str | Path, extract_to: str | Path,
         if not (inside / member).is_file():
             problems.append(f"component {name!r}: source {member!r} not found")
             components.pop(name, None)
-    with zipfile.ZipFile(archive) as zf:
-        root = ET.fromstring(zf.read("SystemStructure.ssd"))
     hops, declared = _wiring(root)
     # system-level bindings name variables by their dotted path below the system
     for prefix, values in reversed(bindings):  # inner systems first: the outer binding wins
@@ -426,17 +434,78 @@ def read_ssp(path: str | Path, extract_to: str | Path,
     return SSPSystem(components, connections, _experiment(root))
 
 
-def _binding_values(element, problems: list[str]) -> list[dict]:
+def _mappings(root: ET.Element, archive: Path, problems: list[str]) -> dict[tuple, list]:
+    """Each element's parameter mappings (``ssd:ParameterMapping``, inline or by ``source``
+    from the archive; fmpy's reader drops inline ones and mapping transformations): by the
+    element's path, one list per parameter binding, in order, of ``(source, target,
+    transformation)``."""
+    out: dict[tuple, list] = {}
+    tag = f"{{{NS['ssd']}}}System"
+
+    def entries(binding: ET.Element, where: str) -> list:
+        found = []
+        for m in binding.iterfind("ssd:ParameterMapping", NS):
+            mapping = m.find("ssm:ParameterMapping", NS)
+            if m.get("source"):
+                try:
+                    with zipfile.ZipFile(archive) as zf:
+                        mapping = ET.fromstring(zf.read(m.get("source")))
+                except (KeyError, ET.ParseError) as e:
+                    problems.append(f"{where}: parameter mapping {m.get('source')!r} cannot be "
+                                    f"read ({e}); expected an .ssm file beside the SSD")
+                    continue
+            for e in [] if mapping is None else mapping.iterfind("ssm:MappingEntry", NS):
+                label = f"{where}: parameter mapping {e.get('source')!r} -> {e.get('target')!r}"
+                found.append((e.get("source"), e.get("target"),
+                              _transformation(e, label, problems)))
+        return found
+
+    def walk(element: ET.Element, path: tuple) -> None:
+        out[path] = [entries(b, f"parameter binding of {'.'.join(path) or 'the system'!r}")
+                     for b in element.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS)]
+        for el in element.iterfind("ssd:Elements/*", NS):
+            if el.tag == tag:
+                walk(el, path + (el.get("name"),))
+            else:
+                out[path + (el.get("name"),)] = [
+                    entries(b, f"parameter binding of {el.get('name')!r}")
+                    for b in el.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS)]
+
+    walk(root.find("ssd:System", NS), ())
+    return out
+
+
+def _binding_values(element, mappings: list, problems: list[str]) -> list[dict]:
+    """The start values of an element's parameter bindings (fmpy's reading of their
+    parameter sets), each renamed and transformed by its mapping (:func:`_mappings`): a
+    mapped parameter is bound to its entry's target, the others by their own names less the
+    binding's prefix."""
     out = []
-    for b in element.parameterBindings:
+    for b, mapping in zip(element.parameterBindings, mappings):
         if b.type not in (None, "application/x-ssp-parameter-set"):
             problems.append(f"parameter binding of {element.name!r} has type {b.type!r}; "
                             "only parameter sets are supported")
             continue
         prefix = b.prefix or ""
         for ps in b.parameterValues:
-            out.append({p.name[len(prefix):] if p.name.startswith(prefix) else p.name:
-                        _value(p.type, p.value) for p in ps.parameters})
+            raw = {p.name: _value(p.type, p.value) for p in ps.parameters}
+            values = {n[len(prefix):] if n.startswith(prefix) else n: v for n, v in raw.items()
+                      if n not in {s for s, _, _ in mapping}}
+            for source, target, transform in mapping:
+                where = f"parameter binding of {element.name!r}: mapping {source!r}"
+                if source not in raw:
+                    problems.append(f"{where} names no parameter of its parameter set "
+                                    f"({', '.join(raw) or 'none'})")
+                elif isinstance(transform, NamedMapping):
+                    problems.append(f"{where}: an enumeration mapping applies to connections "
+                                    "only here; expected a linear or a value mapping")
+                else:
+                    try:
+                        values[target] = raw[source] if transform is None else \
+                            transform(raw[source])
+                    except (UnmappedValueError, TypeError) as e:
+                        problems.append(f"{where}: {e}")
+            out.append(values)
     return out
 
 

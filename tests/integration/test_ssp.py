@@ -397,3 +397,122 @@ def test_only_the_referenced_fmus_are_extracted_within_the_limit(tmp_path, small
                   "--max-extract", "0.001"]) == 1
     assert "above the limit of 1048 (cosim run --max-extract MB raises it)" in \
         capsys.readouterr().err
+
+
+MAPPED_SSD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription version="1.0" name="mapped"
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+    xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping">
+  <ssd:System name="top">
+    <ssd:Elements>
+      <ssd:Component name="clk" source="fmus/Clock.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="y" kind="output"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding>
+            <ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name="vehicle">
+                <ssv:Parameters>
+                  <ssv:Parameter name="speed"><ssv:Real value="4.0"/></ssv:Parameter>
+                </ssv:Parameters>
+              </ssv:ParameterSet>
+            </ssd:ParameterValues>
+            <ssd:ParameterMapping>
+              <ssm:ParameterMapping version="1.0">
+                <ssm:MappingEntry source="speed" target="rate">
+                  <ssc:LinearTransformation factor="0.5"/>
+                </ssm:MappingEntry>
+              </ssm:ParameterMapping>
+            </ssd:ParameterMapping>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
+      </ssd:Component>
+      <ssd:Component name="integ" source="fmus/Integrator.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="u" kind="input"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="x" kind="output"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding source="params/integ.ssv">
+            <ssd:ParameterMapping source="params/integ.ssm"/>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
+      </ssd:Component>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="clk" startConnector="y" endElement="integ"
+                      endConnector="u"/>
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0.0" stopTime="1.0"/>
+</ssd:SystemStructureDescription>
+"""
+
+INTEG_SSV = """<?xml version="1.0" encoding="UTF-8"?>
+<ssv:ParameterSet version="1.0" name="integ"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">
+  <ssv:Parameters>
+    <ssv:Parameter name="gain"><ssv:Real value="1.5"/></ssv:Parameter>
+  </ssv:Parameters>
+</ssv:ParameterSet>
+"""
+
+INTEG_SSM = """<?xml version="1.0" encoding="UTF-8"?>
+<ssm:ParameterMapping version="1.0"
+    xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon">
+  <ssm:MappingEntry source="gain" target="k">
+    <ssc:LinearTransformation factor="2.0"/>
+  </ssm:MappingEntry>
+</ssm:ParameterMapping>
+"""
+
+
+def mapped(tmp_path, small_fmus, ssd=MAPPED_SSD, ssm=INTEG_SSM):
+    (tmp_path / "fmus").mkdir()
+    (tmp_path / "params").mkdir()
+    for name in ("Clock", "Integrator"):
+        shutil.copy(small_fmus[name], tmp_path / "fmus" / f"{name}.fmu")
+    (tmp_path / "mapped.ssd").write_text(ssd)
+    (tmp_path / "params" / "integ.ssv").write_text(INTEG_SSV)
+    (tmp_path / "params" / "integ.ssm").write_text(ssm)
+    return tmp_path / "mapped.ssd"
+
+
+@pytest.mark.parametrize("packed", [False, True])
+def test_parameter_mappings_inline_and_from_files_rename_and_transform(tmp_path, small_fmus,
+                                                                       packed):
+    """An inline mapping (``speed`` -> ``rate``, times 0.5) on an inline parameter set, and
+    an ``.ssm`` file (``gain`` -> ``k``, times 2) on an ``.ssv`` file, beside a bare ``.ssd``
+    and inside an archive: ``rate = 2``, ``k = 3`` in the closed form."""
+    ssd = mapped(tmp_path, small_fmus)
+    if packed:
+        with zipfile.ZipFile(tmp_path / "mapped.ssp", "w") as zf:
+            zf.write(ssd, "SystemStructure.ssd")
+            for f in ("fmus/Clock.fmu", "fmus/Integrator.fmu", "params/integ.ssv",
+                      "params/integ.ssm"):
+                zf.write(tmp_path / f, f)
+        shutil.rmtree(tmp_path / "params")
+        ssd = tmp_path / "mapped.ssp"
+    assert cosim(["run", str(ssd), "--out", str(tmp_path / "out"), "--step", str(H)]) == 0
+    tr = pd.read_csv(tmp_path / "out" / "trace.csv")
+    np.testing.assert_allclose(tr["clk.y"], 2.0 * T, rtol=1e-12)
+    np.testing.assert_allclose(tr["integ.x"], np.r_[0.0, np.cumsum(3.0 * 2.0 * T[:-1] * H)],
+                               rtol=1e-12)
+
+
+@pytest.mark.parametrize("ssm, message", [
+    (INTEG_SSM.replace('source="gain"', 'source="gian"'),
+     "parameter binding of 'integ': mapping 'gian' names no parameter of its parameter set "
+     "(gain)"),
+    (INTEG_SSM.replace('target="k"', 'target="kk"'), "has no variable 'kk'"),
+    (INTEG_SSM.replace('factor="2.0"', 'factor="0"'), "needs a finite factor other than 0"),
+])
+def test_bad_parameter_mappings_are_one_line(tmp_path, small_fmus, capsys, ssm, message):
+    ssd = mapped(tmp_path, small_fmus, ssm=ssm)
+    assert cosim(["run", str(ssd), "--out", str(tmp_path / "out"), "--step", str(H)]) == 1
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err, err
