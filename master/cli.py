@@ -1,5 +1,5 @@
-"""``cosim``: the generic master's command line (run a system file or an SSP, export an
-SSP, compare traces and other tools' results, convert traces).
+"""``cosim``: the generic master's command line (run a system file, an SSP or an OSP system
+structure, export an SSP, compare traces and other tools' results, convert traces).
 
 User errors print one message and exit 1 without a traceback.
 """
@@ -37,6 +37,10 @@ def _run(args: argparse.Namespace) -> int:
             system, settings = load_ssp(args.system, tmp, fmu_log=args.fmu_log,
                                         max_extract=int(args.max_extract * 1024**2),
                                         **overrides)
+        elif Path(args.system).suffix.lower() == ".xml":
+            from master.osp import load_osp
+
+            system, settings = load_osp(args.system, fmu_log=args.fmu_log, **overrides)
         else:
             system, settings = load_system(args.system, fmu_log=args.fmu_log)
             settings = replace(settings, **overrides)
@@ -115,7 +119,8 @@ def _main(argv: list[str] | None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("run", help="run a system TOML file",
                        description="Run a system file; write DIR/trace.csv (and .parquet).")
-    p.add_argument("system", help="system TOML file, SSP archive (.ssp) or bare .ssd")
+    p.add_argument("system", help="system TOML file, SSP archive (.ssp), bare .ssd, or an "
+                                  "Open Simulation Platform OspSystemStructure.xml")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--step", type=float, help="communication step [s] (overrides the file)")
     p.add_argument("--start-time", type=float, help="start time [s] (overrides the file)")
