@@ -170,8 +170,14 @@ class System:
                 fed[conn.target] = conn.source
                 variable[key] = conn.target
         for comp in self.components.values():
-            for name, port in comp.inputs.items():
-                if Endpoint(comp.name, name) not in fed and not port.has_start:
+            # an input is set when it or an alias of it is fed, has a start value or is
+            # given one (FMI 1.0 aliases carry no start of their own)
+            given = [n for n, p in comp.inputs.items() if p.has_start]
+            given += [n for n in getattr(comp, "start_values", {}) if n in comp.inputs]
+            settled = {comp.alias_key(n) for n in given} | {
+                k for c, k in variable if c == comp.name}
+            for name in comp.inputs:
+                if comp.alias_key(name) not in settled:
                     problems.append(f"input {comp.name}.{name} is not connected and has no "
                                     "start value")
         return problems

@@ -1,8 +1,9 @@
 """Build the C FMUs of ``tests/c_fmus`` with the system C compiler.
 
 Each model is a C source and a model description written for the tests, not by this project's
-FMU tooling: ``probe2`` (FMI 2.0) and ``probe3`` (FMI 3.0) carry aliases, every variable type
-of their FMI version, a state event, a time event and a termination request. The build
+FMU tooling: ``probe1`` (FMI 1.0), ``probe2`` (FMI 2.0) and ``probe3`` (FMI 3.0) carry
+aliases (FMI 1.0's negated ones among them), every variable type of their FMI version, a
+state event, a time event and a termination request. The build
 compiles against the FMI headers fmpy ships (``fmpy/c-code``); FMI functions a model does not
 implement are weak stubs returning ``fmiError``, so fmpy finds every symbol it looks up.
 """
@@ -26,9 +27,13 @@ def compiler() -> str | None:
     return shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
 
 
-def _stubs(version: int) -> str:
+def _stubs(version: int, ident: str) -> str:
     header = (HEADERS / f"fmi{version}Functions.h").read_text()
-    names = re.findall(rf"^#define (fmi{version}[A-Z]\w+)\s+fmi{version}FullName", header, re.M)
+    if version == 1:  # FMI 1.0 prefixes every function with the model identifier
+        names = [f"{ident}_fmi{n}" for n in re.findall(r"\bfmi1(\w+)TYPE\b", header)]
+    else:
+        names = re.findall(rf"^#define (fmi{version}[A-Z]\w+)\s+fmi{version}FullName", header,
+                           re.M)
     # weak: the model's own definitions win at link time
     return "".join(f"__attribute__((weak)) int {n}(void) {{ return 3; }}\n" for n in names)
 
@@ -38,26 +43,32 @@ def build_c_fmu(name: str, dest: Path, interfaces: tuple[str, ...] = ("ModelExch
     """Compile ``c_fmus/<name>.c`` and zip it with its model description into ``dest``.
 
     ``interfaces`` chooses which of Model Exchange and Co-Simulation the model description
-    offers (the binary implements both). Returns the ``.fmu`` path.
+    offers (the binary implements both; an FMI 1.0 description offers one). Returns the
+    ``.fmu`` path.
     """
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler")
     ident = name[0].upper() + name[1:]
-    version = 3 if name.endswith("3") else 2
+    version = int(name[-1])
     source = (HERE / f"{name}.c").read_text()
     work = Path(dest) / f"{name}-{'-'.join(i[0] for i in interfaces)}"
     shutil.rmtree(work, ignore_errors=True)
-    platform = fmpy.platform if version == 2 else fmpy.platform_tuple
+    platform = fmpy.platform if version < 3 else fmpy.platform_tuple
     (work / "binaries" / platform).mkdir(parents=True)
     (work / "sources").mkdir()
     (work / "sources" / f"{name}.c").write_text(source)
-    (work / "sources" / "stubs.c").write_text(_stubs(version))
+    (work / "sources" / "stubs.c").write_text(_stubs(version, ident))
     extra = ' canHandleVariableCommunicationStepSize="true"'
     if version == 3:
         extra += ' providesIntermediateUpdate="false"'
     elements = "\n  ".join(f'<{i} modelIdentifier="{ident}"'
                            f'{extra if i == "CoSimulation" else ""}/>' for i in interfaces)
+    if version == 1:  # Co-Simulation is an Implementation element; Model Exchange is none
+        elements = ('<Implementation><CoSimulation_StandAlone><Capabilities '
+                    'canHandleVariableCommunicationStepSize="true" canHandleEvents="true"/>'
+                    '</CoSimulation_StandAlone></Implementation>'
+                    if interfaces == ("CoSimulation",) else "")
     xml = (HERE / f"{name}.xml").read_text().replace("@INTERFACES@", elements)
     (work / "modelDescription.xml").write_text(xml)
     lib = work / "binaries" / platform / f"{ident}{fmpy.sharedLibraryExtension}"

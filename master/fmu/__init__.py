@@ -4,7 +4,8 @@ version and interface.
 Layout (no module imports one that imports it back): :mod:`~master.fmu.variables` (ports,
 aliases, plans), :mod:`~master.fmu.access` (typed ctypes accessors), :mod:`~master.fmu.base`
 (the shared component), :mod:`~master.fmu.exchange` (Model Exchange integration),
-:mod:`~master.fmu.fmi2` and :mod:`~master.fmu.fmi3` (the version-specific calls).
+:mod:`~master.fmu.fmi1`, :mod:`~master.fmu.fmi2` and :mod:`~master.fmu.fmi3` (the
+version-specific calls).
 """
 
 from __future__ import annotations
@@ -83,7 +84,10 @@ def load_fmu(name: str, path: str | os.PathLike,
         raise FMUError(f"FMU {path.name} for component {name!r} offers "
                        f"{' and '.join(offered + extra) or 'no interface'}; expected "
                        f"{chosen or 'co-simulation or model-exchange'}")
-    if md.fmiVersion.startswith("2."):
+    if md.fmiVersion == "1.0":
+        from master.fmu import fmi1 as version
+        classes = (version.FMI1Slave, version.FMI1Model)
+    elif md.fmiVersion.startswith("2."):
         from master.fmu import fmi2 as version
         classes = (version.FMI2Slave, version.FMI2Model)
     elif md.fmiVersion.startswith("3."):
@@ -91,7 +95,7 @@ def load_fmu(name: str, path: str | os.PathLike,
         classes = (version.FMI3Slave, version.FMI3Model)
     else:
         raise FMUError(f"FMU {path.name} for component {name!r} is FMI {md.fmiVersion}; "
-                       "expected FMI 2.0 or 3.0")
+                       "expected FMI 1.0, 2.0 or 3.0")
     options = {k: v for k, v in (("solver", solver), ("rtol", rtol), ("max_step", max_step))
                if v is not None}
     if chosen == "co-simulation":

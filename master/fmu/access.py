@@ -17,8 +17,8 @@ from fmpy.fmi1 import FMICallException
 from master.errors import StepError
 from master.fmu.variables import INT_RANGES
 
-#: ctypes element type per accessor suffix (FMI 2 Integer and Boolean are C ints; FMI 3
-#: Boolean is a C bool).
+#: ctypes element type per accessor suffix (FMI 2 Integer and Boolean are C ints; FMI 3 and
+#: FMI 1.0 Booleans are one byte, :func:`accessor` reads them as C bool).
 CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int,
           "String": ctypes.c_char_p, "Float64": ctypes.c_double, "Float32": ctypes.c_float,
           "Int8": ctypes.c_int8, "UInt8": ctypes.c_uint8, "Int16": ctypes.c_int16,
@@ -27,7 +27,7 @@ CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_
 
 
 def accessor(fmu, prefix: str, suffix: str, vrs: list[int], n: int, *, write: bool = False,
-             n_values: bool = False, label: str = "") -> Callable:
+             n_values: bool = False, label: str = "", symbol: str | None = None) -> Callable:
     """A reader ``read() -> list`` or a writer ``write(values, slots)`` for one accessor.
 
     Parameters
@@ -35,7 +35,7 @@ def accessor(fmu, prefix: str, suffix: str, vrs: list[int], n: int, *, write: bo
     fmu : fmpy FMU object
         Instantiated; its ``<prefix>Get<suffix>`` / ``Set`` functions are called.
     prefix : str
-        ``"fmi2"`` or ``"fmi3"``.
+        ``"fmi1"``, ``"fmi2"`` or ``"fmi3"``.
     suffix : str
         Accessor type (``"Real"``, ``"Int64"``, ``"Binary"``, ...).
     vrs : list of int
@@ -48,15 +48,19 @@ def accessor(fmu, prefix: str, suffix: str, vrs: list[int], n: int, *, write: bo
         Whether the function takes ``nValues`` (FMI 3).
     label : str
         Names the component in range errors.
+    symbol : str, optional
+        The prefix of the library's function names where it is not ``prefix`` (FMI 1.0's
+        ``<modelIdentifier>_fmi``).
     """
     vr = (ctypes.c_uint * len(vrs))(*vrs)
     nvr = ctypes.c_size_t(len(vrs))
     comp = ctypes.c_void_p(fmu.component)
-    name = f"{prefix}{'Set' if write else 'Get'}{suffix}"
+    name = f"{symbol or prefix}{'Set' if write else 'Get'}{suffix}"
     extra = (ctypes.c_size_t(n),) if n_values else ()
     if suffix == "Binary":
         return _binary(fmu, name, (comp, vr, nvr), n, write=write)
-    ctype = ctypes.c_bool if (prefix, suffix) == ("fmi3", "Boolean") else CTYPES[suffix]
+    # FMI 3 and FMI 1.0 Booleans are one byte (C bool, char); FMI 2's a C int
+    ctype = ctypes.c_bool if suffix == "Boolean" and prefix != "fmi2" else CTYPES[suffix]
     buf = (ctype * n)()
     call = bound(fmu, name, comp, vr, nvr, buf, *extra)
     if not write:

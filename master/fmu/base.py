@@ -221,7 +221,7 @@ class FMUComponent(Component):
         held = token_mismatch(self._library(), self.md.guid or "")
         if held:
             self.terminate()
-            what = "guid" if self.md.fmiVersion.startswith("2.") else "instantiationToken"
+            what = "instantiationToken" if self.md.fmiVersion.startswith("3.") else "guid"
             raise FMUError(f"FMU {self.label}: its model description's {what} {self.md.guid} "
                            f"is not the one its binary was built with ({', '.join(held)}); "
                            "the two come from different builds")
@@ -248,7 +248,7 @@ class FMUComponent(Component):
 
     def _library(self) -> Path:
         """The extracted shared library of this platform."""
-        platform = fmpy.platform if self.md.fmiVersion.startswith("2.") else fmpy.platform_tuple
+        platform = fmpy.platform_tuple if self.md.fmiVersion.startswith("3.") else fmpy.platform
         return (Path(self._unzipdir) / "binaries" / platform
                 / f"{self._model_identifier()}{fmpy.sharedLibraryExtension}")
 
