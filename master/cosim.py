@@ -23,8 +23,7 @@ import os
 import sys
 import time as _time
 from dataclasses import dataclass, field
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from master.component import Value, tuple_getter
 from master.errors import ConfigurationError, InterruptError, MasterError, StepError, WriteError
@@ -32,6 +31,9 @@ from master.interrupt import check, deferred, pending
 from master.system import System
 from master.trace import TraceWriter
 from master.transform import UnmappedValueError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 ALGORITHMS = ("jacobi", "gauss-seidel")
 #: The most communication steps a run takes (a step of 1e-320 s is a typo, not a plan).
@@ -298,14 +300,16 @@ def run(system: System, settings: Settings, out_csv: str | os.PathLike | None = 
         for name, comp in comps.items():
             timed(name, comp.setup, t0)
             refresh(name, t0)
-        for k in range(settings.n_steps + 1):
+        last = settings.n_steps
+        feedthrough = system.feedthrough_order if settings.feedthrough else ()
+        for k in range(last + 1):
             t = t0 + k * h
             check()  # a signal noted during the step stops the run here
-            for name in system.feedthrough_order if settings.feedthrough else ():
+            for name in feedthrough:
                 timed(name, comps[name].set_inputs, gather(name))
                 refresh(name, t)
             record_row(t)
-            if k == settings.n_steps:
+            if k == last:
                 break
             stops: list[tuple[float, str]] = []
             if settings.algorithm == "jacobi":

@@ -21,12 +21,15 @@ import os
 import time as _time
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from master.component import Value
 from master.errors import WriteError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 #: Suffix of a file being written (renamed to its final name when complete).
 PART = ".part"
@@ -79,52 +82,78 @@ def format_value(value: Value) -> str:
     return repr(float(value))
 
 
-def format_row(row: list[Value]) -> str:
-    """One CSV line of :func:`format_value` literals: a row of floats (the usual one) through
-    ``float.__repr__`` alone, which is what :func:`format_value` writes for a float and
-    raises for anything else (then the row goes value by value).
+#: The literals of the two booleans (:func:`format_value`).
+_BOOLEAN = {True: "1", False: "0"}
+
+
+def _literals(column: tuple) -> list[str]:
+    """The :func:`format_value` literals of one column of a block: where every value is of
+    one plain type (``float``, ``int``, ``bool``, ``str``: one C-level pass finds out), the
+    formatter :func:`format_value` takes for that type, mapped over the column at once;
+    otherwise value by value."""
+    kinds = set(map(type, column))
+    if len(kinds) == 1:
+        kind = kinds.pop()
+        if kind is float:
+            return list(map(float.__repr__, column))
+        if kind is int:
+            return list(map(int.__repr__, column))
+        if kind is bool:
+            return list(map(_BOOLEAN.__getitem__, column))
+        if kind is str:
+            return ['"' + v.replace('"', '""') + '"' for v in column]
+    return list(map(format_value, column))
+
+
+def format_block(rows: list[list[Value]]) -> str:
+    """CSV lines of :func:`format_value` literals for a block of rows, formatted column by
+    column (:func:`_literals`), so the bytes are those of formatting value by value.
 
     Parameters
     ----------
-    row : list
-        The time and the values.
+    rows : list of list
+        Rows of equal length: the time and the values.
     """
-    try:
-        return ",".join(map(float.__repr__, row))
-    except TypeError:  # an integer, boolean, string or bytes value: type by type
-        return ",".join(map(format_value, row))
-
-
-def _by_value(row: list[Value]) -> str:
-    return ",".join(map(format_value, row))
+    if not rows:
+        return ""
+    columns = [_literals(column) for column in zip(*rows)]
+    return "\n".join(map(",".join, zip(*columns))) + "\n"
 
 
 #: Rows per Parquet row group (and the most rows a streamed trace holds in memory).
 ROW_GROUP = 16384
+#: Rows the CSV formats at once (:func:`format_block`), unless :data:`FLUSH_EVERY` passes.
+BLOCK = 4096
 
 
-def _series(values: list, kind: str) -> pd.Series:
+def _array(values, kind: str):
+    """A column's values as the array of its kind: ``uint64``, ``int64`` (``uint64`` or
+    Python integers where they do not fit), ``bool``, ``float``; a list of strings or
+    bytes."""
     if kind == "uint64":
-        return pd.Series(np.array(values, dtype=np.uint64))
+        return np.array(values, dtype=np.uint64)
     if kind == "integer":
         for dtype in (np.int64, np.uint64):
             try:
-                return pd.Series(np.array(values, dtype=dtype))
+                return np.array(values, dtype=dtype)
             except OverflowError:
                 continue
-        return pd.Series(values, dtype=object)
+        return np.array(values, dtype=object)
     if kind == "boolean":
-        return pd.Series(values, dtype=bool)
+        return np.array(values, dtype=bool)
     if kind in ("string", "binary"):
-        return pd.Series(values, dtype=object)
-    return pd.Series(values, dtype=float)
+        return list(values)
+    return np.array(values, dtype=float)
 
 
 def _frame(columns: list[str], types: list[str], rows: list[list]) -> pd.DataFrame:
+    import pandas as pd  # only where a trace becomes a frame: a run writes without it
+
     cols = list(zip(*rows)) if rows else [[] for _ in range(len(columns) + 1)]
     data = {"time": pd.Series(cols[0], dtype=float)}
     for name, kind, values in zip(columns, types, cols[1:]):
-        data[name] = _series(list(values), kind)
+        data[name] = pd.Series(_array(values, kind),
+                               dtype=object if kind in ("string", "binary") else None)
     return pd.DataFrame(data)
 
 
@@ -168,13 +197,12 @@ class TraceWriter:
         self.rows: list[list[Value]] = []
         self.count = 0
         self._pending: list[list[Value]] = []
+        self._block: list[list[Value]] = []  # rows the CSV has not formatted yet
         self._file = None
         self._parquet = None
         self._flushed = _time.monotonic()
         #: Why writing failed (the file and the reason), ``None`` while it has not.
         self.failed: str | None = None
-        # all-real traces try the float fast path per row; others go value by value
-        self._format = format_row if all(t == "real" for t in self.types) else _by_value
         if self.path is not None:
             self.parquet_path = self.path.with_suffix(".parquet") if parquet else None
             with self._writing(self.path):
@@ -221,32 +249,43 @@ class TraceWriter:
         self._file = self._parquet = None
 
     def append(self, time: float, values: list[Value]) -> None:
-        """Add one row (``values`` in :attr:`columns` order); the CSV is flushed at least
-        every :data:`FLUSH_EVERY` seconds and on :meth:`close`."""
+        """Add one row (``values`` in :attr:`columns` order); the CSV formats its rows by
+        blocks of :data:`BLOCK` and is written and flushed at least every
+        :data:`FLUSH_EVERY` seconds and on :meth:`close`."""
         row = [time, *values]
         self.count += 1
         if self.keep:
             self.rows.append(row)
         if self._file is not None:
-            with self._writing(self.path):
-                self._file.write(self._format(row) + "\n")
-                now = _time.monotonic()
-                if now - self._flushed > FLUSH_EVERY:
-                    self._file.flush()
-                    self._flushed = now
+            self._block.append(row)
+            if len(self._block) >= BLOCK or _time.monotonic() - self._flushed > FLUSH_EVERY:
+                self._write_block()
         if self._parquet is not None:
             self._pending.append(row)
             if len(self._pending) >= ROW_GROUP:
                 with self._writing(self.parquet_path):
                     self._write_group()
 
+    def _write_block(self) -> None:
+        """Format the block's rows into the CSV and flush it when :data:`FLUSH_EVERY` has
+        passed."""
+        with self._writing(self.path):
+            self._file.write(format_block(self._block))
+            self._block = []
+            now = _time.monotonic()
+            if now - self._flushed > FLUSH_EVERY:
+                self._file.flush()
+                self._flushed = now
+
     def _write_group(self) -> None:
         import pyarrow as pa
 
         if self._pending:
-            df = _frame(self.columns, self.types, self._pending)
-            self._parquet.write_table(pa.Table.from_pandas(df, schema=self._parquet.schema,
-                                                           preserve_index=False))
+            schema = self._parquet.schema
+            cols = list(zip(*self._pending))
+            arrays = [pa.array(_array(values, kind), type=field.type)
+                      for values, kind, field in zip(cols, ["real", *self.types], schema)]
+            self._parquet.write_table(pa.Table.from_arrays(arrays, schema=schema))
             self._pending = []
 
     def frame(self) -> pd.DataFrame:
@@ -278,6 +317,7 @@ class TraceWriter:
                         self._parquet.close()
                         self._parquet = None
                 if self._file is not None:
+                    self._write_block()
                     with self._writing(self.path):
                         self._file.close()
                         self._file = None
@@ -328,6 +368,8 @@ def read_trace(path: str | os.PathLike) -> pd.DataFrame:
     ValueError
         If the file has no ``time`` first column.
     """
+    import pandas as pd  # the readers: a run writes without it
+
     path = Path(path)
     if path.suffix == ".parquet":
         df = pd.read_parquet(path)
@@ -342,7 +384,7 @@ def read_trace(path: str | os.PathLike) -> pd.DataFrame:
                              na_values={c: ["nan", "NaN", ""] for c in reals})
             for c, k in types.items():
                 if k in ("integer", "uint64") and c in df:
-                    df[c] = _series(df[c].tolist(), k)
+                    df[c] = pd.Series(_array(df[c].tolist(), k), index=df.index)
         else:
             df = pd.read_csv(path, quotechar='"', skipinitialspace=True)
     if len(df.columns) == 0 or df.columns[0] != "time":

@@ -14,7 +14,6 @@ import shutil
 import sys
 from collections import deque
 from collections.abc import Callable, Mapping
-from itertools import chain
 from pathlib import Path
 
 import fmpy
@@ -275,11 +274,13 @@ class FMUComponent(Component):
 
     def get_outputs(self) -> dict[str, Value]:
         """Every output (and watched variable), aliases each with its value."""
+        values: list = []
         try:
-            return dict(zip(self._read_names, chain.from_iterable(
-                pick(read()) for read, _, pick in self._readers)))
+            for read, _, pick in self._readers:  # one call per accessor type
+                values += pick(read())
         except FMICallException as e:
             raise self.failure(str(e).rstrip(".")) from None
+        return dict(zip(self._read_names, values))
 
     def do_step(self, t: float, h: float) -> float | None:
         """Advance from ``t`` to ``t + h``; the time reached when the FMU ended the

@@ -76,8 +76,9 @@ def test_port_mapping_to_a_missing_variable_is_named(tmp_path, quarter_car_fmu):
                           "variants": [{"name": "p", "controller": "passive"}]})
     from orftpc_cosim.errors import ScenarioError
 
-    with pytest.raises(ScenarioError, match="variant 'p': connection controller.u -> "
-                                            "plant.F_act: variable 'F_act' of component 'plant'"):
+    with pytest.raises(ScenarioError, match=r"plant.ports.u = 'F_act' is not a variable of "
+                                            r"the plant p.fmu; expected a real input \(the "
+                                            r"plant's: u, w\)"):
         run_scenario(scn, None, tmp_path)
 
 
