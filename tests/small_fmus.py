@@ -152,5 +152,11 @@ class Mech(Fmi2Slave):
         return True
 '''
 
-FMI2 = {"Clock": CLOCK, "Integrator": INTEGRATOR, "Faulty": FAULTY, "Mech": MECH}
+#: Mech with names holding spaces (SSP and FMI allow any name): "front wheel.v[1]" and
+#: "drive shaft.f[1]".
+SPACED = MECH.replace("class Mech", "class Spaced").replace(
+    "body.frame_a.v[1]", "front wheel.v[1]").replace("body.frame_b.f[1]", "drive shaft.f[1]")
+
+FMI2 = {"Clock": CLOCK, "Integrator": INTEGRATOR, "Faulty": FAULTY, "Mech": MECH,
+        "Spaced": SPACED}
 FMI3 = {"Array3": ARRAY3}

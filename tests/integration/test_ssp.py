@@ -516,3 +516,28 @@ def test_bad_parameter_mappings_are_one_line(tmp_path, small_fmus, capsys, ssm, 
     assert cosim(["run", str(ssd), "--out", str(tmp_path / "out"), "--step", str(H)]) == 1
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err, err
+
+
+def test_names_with_spaces_in_the_ssd_the_bindings_the_trace_and_map(tmp_path, small_fmus,
+                                                                     capsys):
+    """Connector and variable names with spaces (``front wheel.v[1]``), through a subsystem
+    connector with a space and a binding by dotted path: the run integrates in closed form,
+    the trace names the columns whole, and ``cosim compare --map`` pairs them."""
+    (tmp_path / "fmus").mkdir()
+    shutil.copy(small_fmus["Spaced"], tmp_path / "fmus" / "Mech.fmu")
+    ssd = MODELICA_SSD.replace("body.frame_a.v[1]", "front wheel.v[1]").replace(
+        "body.frame_b.f[1]", "drive shaft.f[1]").replace("port.f[1]", "drive in.f[1]")
+    (tmp_path / "spaced.ssd").write_text(ssd)
+    assert cosim(["run", str(tmp_path / "spaced.ssd"), "--out", str(tmp_path / "out"),
+                  "--step", str(H)]) == 0
+    tr = pd.read_csv(tmp_path / "out" / "trace.csv")
+    np.testing.assert_allclose(tr["a.front wheel.v[1]"], 2.0 * T, rtol=1e-12)
+    x = np.r_[0.0, np.cumsum(2.0 * T[:-1] * H)]
+    np.testing.assert_allclose(tr["sub/b.body.x"], x, rtol=1e-12, atol=1e-15)
+    other = tr.rename(columns={"a.front wheel.v[1]": "car.front wheel speed"})
+    other.to_csv(tmp_path / "other.csv", index=False)
+    capsys.readouterr()
+    assert cosim(["compare", str(tmp_path / "out" / "trace.csv"), str(tmp_path / "other.csv"),
+                  "--vars", "a.front wheel.v[1]",
+                  "--map", "a.front wheel.v[1]=car.front wheel speed"]) == 0
+    assert "a.front wheel.v[1]" in capsys.readouterr().out

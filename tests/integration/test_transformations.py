@@ -248,3 +248,94 @@ def test_a_system_file_table_reads_each_kind():
     assert from_table({"kind": "integer", "map": [[1, 2]]}, "w")(1) == 2
     assert from_table({"kind": "boolean", "map": [[True, False]]}, "w")(True) is False
     assert from_table({"kind": "enumeration", "map": [["a", "b"]]}, "w").names == {"a": "b"}
+
+
+MAPPED_SSD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription version="1.0" name="probes"
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">
+  <ssd:System name="top">
+    <ssd:Elements>
+      <ssd:Component name="p1" source="probe2.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="n_out" kind="output"><ssc:Integer/></ssd:Connector>
+          <ssd:Connector name="b_out" kind="output"><ssc:Boolean/></ssd:Connector>
+          <ssd:Connector name="mode_out" kind="output"><ssc:Enumeration name="Mode"/>
+          </ssd:Connector>
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding>
+            <ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name="p1">
+                <ssv:Parameters>
+                  <ssv:Parameter name="n_in"><ssv:Integer value="3"/></ssv:Parameter>
+                  <ssv:Parameter name="b_in"><ssv:Boolean value="false"/></ssv:Parameter>
+                </ssv:Parameters>
+              </ssv:ParameterSet>
+            </ssd:ParameterValues>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
+      </ssd:Component>
+      <ssd:System name="sub">
+        <ssd:Connectors>
+          <ssd:Connector name="n" kind="input"><ssc:Integer/></ssd:Connector>
+          <ssd:Connector name="b" kind="input"><ssc:Boolean/></ssd:Connector>
+          <ssd:Connector name="mode" kind="input"><ssc:Enumeration name="Mode"/>
+          </ssd:Connector>
+        </ssd:Connectors>
+        <ssd:Elements>
+          <ssd:Component name="p2" source="probe2.fmu">
+            <ssd:Connectors>
+              <ssd:Connector name="n_in" kind="input"><ssc:Integer/></ssd:Connector>
+              <ssd:Connector name="b_in" kind="input"><ssc:Boolean/></ssd:Connector>
+              <ssd:Connector name="mode_in" kind="input"><ssc:Enumeration name="Mode"/>
+              </ssd:Connector>
+            </ssd:Connectors>
+          </ssd:Component>
+        </ssd:Elements>
+        <ssd:Connections>
+          <ssd:Connection startConnector="n" endElement="p2" endConnector="n_in"/>
+          <ssd:Connection startConnector="b" endElement="p2" endConnector="b_in"/>
+          <ssd:Connection startConnector="mode" endElement="p2" endConnector="mode_in">
+            <ssc:EnumerationMappingTransformation>
+              <ssc:MapEntry source="off" target="fast"/>
+              <ssc:MapEntry source="fast" target="off"/>
+            </ssc:EnumerationMappingTransformation>
+          </ssd:Connection>
+        </ssd:Connections>
+      </ssd:System>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="p1" startConnector="n_out" endElement="sub" endConnector="n">
+        <ssc:IntegerMappingTransformation>
+          <ssc:MapEntry source="6" target="10"/>
+        </ssc:IntegerMappingTransformation>
+      </ssd:Connection>
+      <ssd:Connection startElement="p1" startConnector="b_out" endElement="sub" endConnector="b">
+        <ssc:BooleanMappingTransformation>
+          <ssc:MapEntry source="true" target="false"/>
+          <ssc:MapEntry source="false" target="true"/>
+        </ssc:BooleanMappingTransformation>
+      </ssd:Connection>
+      <ssd:Connection startElement="p1" startConnector="mode_out" endElement="sub"
+                      endConnector="mode"/>
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0.0" stopTime="0.3"/>
+</ssd:SystemStructureDescription>
+"""
+
+
+@needs_cc
+def test_an_ssd_written_by_hand_maps_through_a_subsystem(tmp_path, probe):
+    """The three mappings as another tool writes them, two on the outer connections and the
+    enumeration one inside the subsystem: n 3 -> 6 -> 10 -> 20, b false -> true -> false ->
+    true, mode off -> off -> fast."""
+    shutil.copy(probe, tmp_path / "probe2.fmu")
+    (tmp_path / "probes.ssd").write_text(MAPPED_SSD)
+    assert cosim(["run", str(tmp_path / "probes.ssd"), "--out", str(tmp_path / "out"),
+                  "--step", "0.1"]) == 0
+    tr = pd.read_csv(tmp_path / "out" / "trace.csv").iloc[1:]
+    assert (tr["sub/p2.n_out"] == 20).all() and (tr["sub/p2.b_out"] == 1).all()
+    assert (tr["sub/p2.mode_out"] == 3).all()
