@@ -59,7 +59,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from master.ssp import export_ssp
+    from master.ssp_export import export_ssp
 
     print(f"SSP: {export_ssp(args.system, args.ssp, overwrite=args.overwrite)}")
     return 0

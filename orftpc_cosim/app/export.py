@@ -29,7 +29,7 @@ from pathlib import Path
 from fmu_models import cached_fmu
 from fmu_models.quarter_car_tables import START_VALUES
 from master.outdir import claimed
-from master.ssp import export_ssp
+from master.ssp_export import export_ssp
 from orftpc_cosim.app.exported.sources import PACKAGES, sources_digest
 from orftpc_cosim.app.runner import build_systems
 from orftpc_cosim.app.scenario import BUILTIN_PLANTS, Scenario

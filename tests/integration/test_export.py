@@ -341,9 +341,9 @@ def test_an_exported_controller_imports_its_sources_from_one_folder_per_machine(
     """An exported controller in two fresh processes outside the checkout: both import the
     sources the FMU bundles from the same per-user folder named by their digest, not from the
     new temporary folder each process unpacks the FMU to; numba caches compiled code beside
-    its sources, so an ipm controller compiles once per machine (timed by
-    benchmarks/exported_start.py: 84 s, then 2.6 s). The offline controller keeps this test
-    short: what it checks is where the sources come from."""
+    its sources, so an ipm controller compiles once per machine (benchmarks/exported_start.py
+    times it). The offline controller keeps this test short: what it checks is where the
+    sources come from."""
     fmu = str(exports["dynamic_fault_offline", 2] / "ORFTPCController.fmu")
     env = {**os.environ, "ORFTPC_COSIM_CACHE": str(tmp_path / "cache")}
     env.pop("PYTHONPATH", None)
