@@ -20,6 +20,8 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from urllib.parse import unquote, urlparse
+from urllib.request import url2pathname
 
 from master.cosim import Settings
 from master.errors import ConfigurationError
@@ -179,6 +181,9 @@ def _simulators(element: ET.Element, path: Path, out: dict, steps: dict,
             problems.append(f"{where}: two simulators are named {label!r}; expected unique "
                             "names")
             continue
+        fmu = _source(source, path.parent, where, problems)
+        if fmu is None:
+            continue
         start: dict = {}
         if sim.get("stepSize") is not None:
             steps[label] = _number(sim.get("stepSize"), f"{where} stepSize", problems)
@@ -201,7 +206,21 @@ def _simulators(element: ET.Element, path: Path, out: dict, steps: dict,
                 v = _initial(value, f"{where}: InitialValue {variable!r}", problems)
                 if v is not None:
                     start[variable] = v
-        out[label] = ((path.parent / source), start)
+        out[label] = (fmu, start)
+
+
+def _source(uri: str, base: Path, where: str, problems: list[str]) -> Path | None:
+    """A simulator's ``source`` (an ``xs:anyURI``) as a file: a path relative to the
+    structure's folder (percent-escapes decoded) or absolute, or a ``file:`` URI; another
+    scheme (libcosim's ``proxyfmu:``, ``http:``) is a problem naming it."""
+    parsed = urlparse(uri)
+    if parsed.scheme == "file":
+        return Path(url2pathname(unquote(parsed.path)))
+    if parsed.scheme and len(parsed.scheme) > 1:  # one letter: a Windows drive
+        problems.append(f"{where}: source {uri!r} uses the scheme {parsed.scheme!r}; expected "
+                        "a file path or a file: URI")
+        return None
+    return base / unquote(uri)
 
 
 def _connections(element: ET.Element, name: str, out: list, problems: list[str]) -> None:

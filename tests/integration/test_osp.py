@@ -145,6 +145,9 @@ def test_the_command_line_overrides_the_experiment(tmp_path, probe, small_fmus):
                                                             "connections (to functions)"),
     (("<Simulators>", "<Connections/><Simulators>"), "element 'Simulators' is out of place"),
     (("</OspSystemStructure>", "<"), "not readable XML"),
+    (('source="../fmus/Mech.fmu">', 'source="proxyfmu://localhost?file=Mech.fmu">'),
+     "Simulator 'mech': source 'proxyfmu://localhost?file=Mech.fmu' uses the scheme "
+     "'proxyfmu'; expected a file path or a file: URI"),
 ])
 def test_bad_structures_are_one_line(tmp_path, probe, small_fmus, capsys, edit, message):
     if message is None and edit[0] == "<VariableConnection>":
@@ -162,3 +165,18 @@ def test_bad_structures_are_one_line(tmp_path, probe, small_fmus, capsys, edit, 
         return
     assert rc == 1 and message in err and "Traceback" not in err, err
     assert not (tmp_path / "out").exists()
+
+
+@needs_cc
+def test_sources_as_uris_resolve_to_files(tmp_path, probe, small_fmus):
+    """A ``file:`` URI and a relative URI with a percent-escaped space name the FMUs."""
+    (tmp_path / "my fmus").mkdir()
+    shutil.copy(small_fmus["Mech"], tmp_path / "my fmus" / "Mech.fmu")
+    uri = (tmp_path / "fmus" / "probe2.fmu").as_uri()
+    text = OSP.replace('source="../fmus/probe2.fmu" stepSize', f'source="{uri}" stepSize') \
+        .replace('source="../fmus/Mech.fmu">', 'source="../my%20fmus/Mech.fmu">')
+    xml = structure(tmp_path, probe, small_fmus, text)
+    assert cosim(["run", str(xml), "--out", str(tmp_path / "out")]) == 0
+    tr = read_trace(tmp_path / "out" / "trace.csv")
+    assert (tr["p1.n_out"].iloc[1:] == 6).all()
+    np.testing.assert_allclose(tr["mech.body.frame_a.v[1]"], 2.5 * tr["time"], rtol=1e-12)
