@@ -42,6 +42,9 @@ COMMANDS = {
     "robustness": [["orftpc-cosim", "campaign", "examples/robustness.toml", "--out",
                     "{tmp}/robustness", "--quiet", "--no-figures"],
                    ["orftpc-cosim", "campaign-report", "{tmp}/robustness", "--no-figures"]],
+    "tuning": [["orftpc-cosim", "campaign", "examples/tuning.toml", "--out", "{tmp}/tuning",
+                "--quiet", "--no-figures"],
+               ["orftpc-cosim", "campaign-report", "{tmp}/tuning", "--pareto", "--no-figures"]],
     # the FMPy example of docs/export.md, run as printed beside the export it steps
     "fmpy_example": [["orftpc-cosim", "export", "examples/paper.toml", "--variant",
                       "dynamic_fault_offline", "--out", "{tmp}/fmus"],

@@ -93,6 +93,11 @@ def _campaign(args: argparse.Namespace) -> int:
 
 
 def _campaign_report(args: argparse.Namespace) -> int:
+    if args.pareto:
+        from orftpc_cosim.app.pareto import pareto_report
+
+        print(pareto_report(Path(args.dir), draw=not args.no_figures))
+        return 0
     from orftpc_cosim.app.report import campaign_report
 
     print(campaign_report(Path(args.dir), draw=not args.no_figures))
@@ -192,6 +197,10 @@ def _main(argv: list[str] | None) -> int:
                                    "its figures into DIR.")
     r.add_argument("dir", help="campaign folder")
     r.add_argument("--no-figures", action="store_true", help="skip the figures")
+    r.add_argument("--pareto", action="store_true",
+                   help="the Pareto front of a tuning campaign against passive (body acc RMS, "
+                        "peak deflection, peak body acc) and the tuning better than passive "
+                        "on all six Table 2 metrics (draws DIR/pareto.png)")
     r.set_defaults(func=_campaign_report, kept="nothing was changed")
     b = sub.add_parser("build-fmus", help="build the shipped plant FMUs",
                        description="Build QuarterCar.fmu (and LinearQuarterCar.fmu) into DIR.")

@@ -120,6 +120,25 @@ def test_the_report_summarizes_and_draws(pool_run, capsys):
         assert (folder / name).stat().st_size > 1000
 
 
+def test_the_pareto_report_lists_the_front_and_the_choice(pool_run, capsys):
+    """Every front row is printed with its axes and its six changes (the RMS change equal to
+    the one computed here from the rows), the choice (or none) is said, the figure drawn."""
+    campaign, df = pool_run
+    folder = Path(campaign.source).parent / "pool"
+    assert orftpc(["campaign-report", str(folder), "--pareto"]) == 0
+    text = capsys.readouterr().out
+    rows = [r for r in text.splitlines() if r.startswith("  offline at ")]
+    n = int(text.split("Pareto front of ")[1].split()[0])
+    assert len(rows) == n >= 1
+    first = rows[0]
+    ok = df.set_index(["key", "variant"])["body_acc_rms"]
+    changes = {k: ok[k, "offline"] / ok[k, "passive"] - 1 for k in set(df["key"])}
+    assert f"body acc RMS {100 * min(changes.values()):+.0f}%" in first  # sorted by it
+    assert "faults.0.amplitude = " in first and "plant.parameters.ms = " in first
+    assert "chosen (better than passive on all six" in text
+    assert (folder / "pareto.png").stat().st_size > 1000
+
+
 def test_a_killed_campaign_resumes_without_running_a_point_twice(tmp_path):
     path = write(tmp_path, stop=3.0, campaign=CAMPAIGN.replace("num = 3", "num = 4"))
     cmd = [sys.executable, "-m", "orftpc_cosim.app.cli", "campaign", str(path), "--out",

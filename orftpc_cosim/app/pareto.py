@@ -1,0 +1,173 @@
+"""The tuning of a campaign: the Pareto front of its points against passive, and the tuning
+that is better than passive on all of the paper's Table 2 metrics.
+
+At each point (``key``) the change of a metric of a variant is ``m / m_passive - 1``
+(negative is better) for the six metrics of Table 2 (method.md 6): body acceleration,
+suspension deflection and tire deflection, each its peak and its RMS. A row is on the front
+when no other row is at least as good on every objective (:data:`OBJECTIVES`: body
+acceleration RMS, peak deflection, peak body acceleration) and better on one. The chosen
+tuning is the row better than passive on all six (every change below zero) with the largest
+body-acceleration RMS reduction; there may be none. ``pareto.png`` draws the points, the
+front and the choice.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from orftpc_cosim.errors import ScenarioError  # noqa: E402
+
+#: Table 2's metrics (method.md 6): result column -> the words of a table.
+TABLE2 = {"body_acc_max": "body acc max", "body_acc_rms": "body acc RMS",
+          "susp_defl_max": "deflection max", "susp_defl_rms": "deflection RMS",
+          "tire_defl_max": "tire max", "tire_defl_rms": "tire RMS"}
+#: The objectives of the front, all minimized.
+OBJECTIVES = ("body_acc_rms", "susp_defl_max", "body_acc_max")
+
+
+def changes(df: pd.DataFrame) -> pd.DataFrame:
+    """Every non-passive row that did not fail, with ``change:<metric>`` against passive at
+    the same point for the six :data:`TABLE2` metrics (NaN where passive's is zero).
+
+    Parameters
+    ----------
+    df : DataFrame
+        ``results.parquet``.
+
+    Raises
+    ------
+    ScenarioError
+        When the campaign has no passive variant or lacks a Table 2 metric.
+    """
+    ok = df[df["error"] == ""] if "error" in df else df
+    if "passive" not in set(ok["variant"]):
+        raise ScenarioError("the campaign has no 'passive' variant that ran; add it to its "
+                            "variants", "campaign-report --pareto")
+    missing = [m for m in TABLE2 if m not in ok]
+    if missing:
+        raise ScenarioError(f"results.parquet lacks {', '.join(missing)}; expected the "
+                            "metrics of a scenario campaign", "campaign-report --pareto")
+    passive = ok[ok["variant"] == "passive"].set_index("key")
+    active = ok[ok["variant"] != "passive"].copy()
+    for m in TABLE2:
+        reference = passive[m].reindex(active["key"]).to_numpy(float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = active[m].to_numpy(float) / reference
+        active[f"change:{m}"] = np.where(reference > 0, ratio - 1.0, np.nan)
+    return active.reset_index(drop=True)
+
+
+def on_front(values: np.ndarray) -> np.ndarray:
+    """Which rows of ``values`` (rows: points, columns: objectives, minimized) no other row
+    dominates (at least as good on every objective, better on one); a row with a NaN is
+    never on it.
+
+    Parameters
+    ----------
+    values : ndarray, shape (n, k)
+        The objectives.
+    """
+    values = np.asarray(values, float)
+    finite = np.all(np.isfinite(values), axis=1)
+    front = finite.copy()
+    for i in np.flatnonzero(finite):
+        others = values[finite]
+        dominated = np.all(others <= values[i], axis=1) & np.any(others < values[i], axis=1)
+        front[i] = not dominated.any()
+    return front
+
+
+def chosen(ch: pd.DataFrame) -> int | None:
+    """The index of the row better than passive on all six metrics with the largest
+    body-acceleration RMS reduction; ``None`` when no row is.
+
+    Parameters
+    ----------
+    ch : DataFrame
+        :func:`changes`.
+    """
+    cols = [f"change:{m}" for m in TABLE2]
+    better = ch[(ch[cols] < 0).all(axis=1)]
+    return None if better.empty else int(better["change:body_acc_rms"].idxmin())
+
+
+def _value(v) -> str:
+    """An axis value as the campaign file writes it (a list for an array)."""
+    return repr(np.asarray(v).tolist()) if np.ndim(v) else repr(np.asarray(v).item())
+
+
+def _describe(row: pd.Series, axes: list[str]) -> str:
+    settings = ", ".join(f"{a.removeprefix('axis:')} = {_value(row[a])}" for a in axes)
+    cells = "  ".join(f"{TABLE2[m]} {100 * row[f'change:{m}']:+.0f}%" for m in TABLE2)
+    return f"{row['variant']} at {settings or 'the base'}: {cells}"
+
+
+def pareto_report(out: Path, draw: bool = True) -> str:
+    """The front of ``out/results.parquet``, the chosen tuning, and ``pareto.png``.
+
+    Parameters
+    ----------
+    out : Path
+        The campaign folder.
+    draw : bool
+        Also draw ``pareto.png``.
+
+    Raises
+    ------
+    ScenarioError
+        As :func:`changes`, and for a folder without ``results.parquet``.
+    """
+    path = Path(out) / "results.parquet"
+    if not path.is_file():
+        raise ScenarioError(f"folder {str(out)!r} holds no results.parquet; expected a "
+                            "campaign folder (orftpc-cosim campaign FILE --out DIR writes one)",
+                            "campaign-report --pareto")
+    df = pd.read_parquet(path)
+    ch = changes(df)
+    failed = df.loc[df["error"] != "", "key"].nunique() if "error" in df else 0
+    axes = [c for c in ch.columns if c.startswith("axis:")]
+    front = on_front(ch[[f"change:{m}" for m in OBJECTIVES]].to_numpy(float))
+    pick = chosen(ch)
+    lines = [f"Pareto front of {int(front.sum())} of {len(ch)} rows (objectives: "
+             f"{', '.join(TABLE2[m] for m in OBJECTIVES)}; change against passive at the "
+             "same point" + (f"; {failed} point(s) failed and are left out, see "
+                             "campaign-report" if failed else "") + "):"]
+    order = ch[front].sort_values("change:body_acc_rms").index
+    lines += [f"  {_describe(ch.loc[i], axes)}" for i in order]
+    lines.append("chosen (better than passive on all six, the largest RMS reduction): " + (
+        _describe(ch.loc[pick], axes) if pick is not None else "none: no row is better than "
+                                                               "passive on all six"))
+    if draw:
+        lines.append(f"figure: {_figure(ch, front, pick, Path(out))}")
+    return "\n".join(lines)
+
+
+def _figure(ch: pd.DataFrame, front: np.ndarray, pick: int | None, out: Path) -> Path:
+    fig, panels = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    rms = 100 * ch["change:body_acc_rms"].to_numpy(float)
+    for ax, m in zip(panels, OBJECTIVES[1:]):
+        x = 100 * ch[f"change:{m}"].to_numpy(float)
+        ax.scatter(x[~front], rms[~front], s=14, c="0.6", label="points")
+        ax.scatter(x[front], rms[front], s=24, c="C0", label="Pareto front")
+        if pick is not None:
+            ax.scatter(x[pick], rms[pick], s=140, marker="*", c="C3",
+                       label="chosen: better on all six")
+        ax.axhline(0, color="k", lw=0.6)
+        ax.axvline(0, color="k", lw=0.6)
+        ax.set_xlabel(f"{TABLE2[m]} against passive [%]")
+    panels[0].set_ylabel("body acc RMS against passive [%]")
+    panels[0].legend(fontsize=8)
+    fig.suptitle("Tuning: every point of the campaign against passive at the same point",
+                 fontsize=10)
+    fig.tight_layout()
+    path = out / "pareto.png"
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return path
