@@ -209,9 +209,10 @@ def _newton(problem: _Barrier, x: np.ndarray, inv_tau: float,
     root of the Hessian's condition; Cholesky of ``J^T J`` for the intermediate solves where
     it succeeds). It is damped by ``1 / (1 + lambda)`` (``lambda^2 = -grad^T dx``, the
     Newton decrement) while ``lambda > 1/4`` and
-    backtracked to stay interior and decrease ``phi``; it stops when ``lambda^2 <= tol``
-    (relative to ``|phi|``), or when no step decreases ``phi`` any more and ``lambda^2``
-    is below :data:`STALL_TOL` (the accuracy the Newton system reaches).
+    backtracked to stay interior and decrease ``phi`` strictly (a step that leaves it
+    unchanged in rounding is none); it stops when ``lambda^2 <= tol`` (relative to
+    ``|phi|``), or when no step decreases ``phi`` any more and ``lambda^2`` is below
+    :data:`STALL_TOL` (the accuracy the Newton system reaches).
     """
     c, A, b, cone, blocks = problem
     m0 = cone.nonneg
@@ -251,7 +252,7 @@ def _newton(problem: _Barrier, x: np.ndarray, inv_tau: float,
             xn = x + t * dx
             sn = b - A @ xn
             Ln = cone.factors(sn)
-            if Ln is not None and inv_tau * (c @ xn) + cone.barrier(sn, Ln) <= phi:
+            if Ln is not None and inv_tau * (c @ xn) + cone.barrier(sn, Ln) < phi:
                 break
             t *= 0.5
         else:  # no decrease left to find: converged to the rounding of phi, or stuck

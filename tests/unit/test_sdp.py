@@ -44,11 +44,11 @@ def test_a_symmetric_variable_is_symmetric():
     np.testing.assert_array_equal(S.value, S.value.T)
 
 
-def _model(scale=1.0, rng=None):
+def _model(scale=1.0, rng=None, sx=QUARTER_CAR_SX):
     m = quarter_car_lpv(QuarterCarParameters(Ns=2e5), 0.01, 0.2, np.array([[0, 0, 1.0, 0],
                                                                              [0, 0, 0, 1.0]]))
-    Sy = [np.max(np.abs(r) * np.array(QUARTER_CAR_SX)) for r in m.C]
-    m = m.normalized(QUARTER_CAR_SX, [1500.0], [1.0], Sy)
+    Sy = [np.max(np.abs(r) * np.array(sx)) for r in m.C]
+    m = m.normalized(sx, [1500.0], [1.0], Sy)
     if rng is None:
         return m
 
@@ -91,3 +91,20 @@ def _reference_gamma(m, w):
     Dv = np.hstack([np.zeros((ny, 1 + ny)), w.noise * np.eye(ny)])
     Cz = np.hstack([np.eye(nx), np.zeros((nx, ny))])
     return design.observer_gains(aug["A"], aug["C"], Bd, Cz, Dv=Dv, delta=None).gamma
+
+
+def test_a_design_whose_barrier_reaches_the_rounding_floor_ends_there():
+    """A point of examples/tuning.toml (tire-deflection scale 0.005, noise weight 1): the
+    final Newton solve reaches the accuracy its system allows (a decrement of 1.1e-10) and
+    its steps stop changing the barrier. Such a step is no decrease: the solve ends there
+    (it used to accept the unchanged value as one, and stalled for 500 steps into "did not
+    converge"). The design is certified and, on data perturbed by 1e-12, its gains agree to
+    1e-8 and its gamma to 1e-9: the point still does not move with rounding."""
+    w = ObserverWeights(fault_increment=[10.0, 0.001], noise=1.0)
+    sx = (0.005, 0.1, 0.01, 0.1)
+    a = design_observer(_model(rng=np.random.default_rng(1), sx=sx), "dynamic-fault", w)
+    b = design_observer(_model(rng=np.random.default_rng(2), sx=sx), "dynamic-fault", w)
+    assert a.status == "optimal" and a.margin > 0
+    for La, Lb in zip(a.L, b.L):
+        np.testing.assert_allclose(La, Lb, rtol=0, atol=1e-8 * np.max(np.abs(La)))
+    assert a.gamma == pytest.approx(b.gamma, rel=1e-9)
