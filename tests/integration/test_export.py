@@ -357,3 +357,29 @@ def test_an_exported_controller_imports_its_sources_from_one_folder_per_machine(
     assert Path(where[0]).is_relative_to(tmp_path / "cache" / "sources")
     assert sorted(p.name for p in Path(where[0]).parent.iterdir()) == [
         "fmu_models", "master", "orftpc_cosim"]
+
+
+def test_an_exported_ipm_controller_compiles_once_per_machine(exports, tmp_path):
+    """``cosim run`` of the exported SSP of the online controller (``solver = "ipm"``), twice,
+    each a fresh process unpacking the FMUs anew, with a fresh FMU cache: the first run
+    compiles the solver into numba's cache beside the sources the FMU copied to the cache
+    (by their digest); the second compiles nothing (the cache's files are the same, none
+    rewritten) and writes the same trace. How long each start takes is
+    benchmarks/exported_start.py's to measure."""
+    folder = exports["dynamic_fault", 2]
+    env = {**os.environ, "ORFTPC_COSIM_CACHE": str(tmp_path / "cache")}
+    env.pop("PYTHONPATH", None)
+
+    def run(out: str) -> dict[Path, int]:
+        r = subprocess.run([sys.executable, "-m", "master.cli", "run",
+                            str(folder / "system.ssp"), "--out", str(tmp_path / out)],
+                           capture_output=True, text=True, cwd=tmp_path, env=env)
+        assert r.returncode == 0, r.stderr
+        return {p: p.stat().st_mtime_ns for p in (tmp_path / "cache").rglob("*.nb[ic]")}
+
+    first = run("one")
+    kernels = [p for p in first if p.name.startswith("ipm_kernels.")]
+    assert kernels and all(p.is_relative_to(tmp_path / "cache" / "sources") for p in kernels)
+    assert run("two") == first
+    assert (tmp_path / "two" / "trace.csv").read_bytes() == \
+        (tmp_path / "one" / "trace.csv").read_bytes()
