@@ -191,7 +191,7 @@ def _wiring(root: ET.Element) -> tuple[dict, dict]:
     return hops, units
 
 
-def _units(root: ET.Element, fmus: list[Path]) -> dict[str, Unit]:
+def _units(root: ET.Element, descriptions: list) -> dict[str, Unit]:
     """The unit definitions by name: the SSD's ``ssd:Units``, then those of the FMUs' model
     descriptions that the SSD does not define."""
     out = {}
@@ -200,17 +200,17 @@ def _units(root: ET.Element, fmus: list[Path]) -> dict[str, Unit]:
         attrs = {k: float(v) if k in ("factor", "offset") else int(v)
                  for k, v in (base.attrib if base is not None else {}).items()}
         out[u.get("name")] = Unit.of(u.get("name"), type("Base", (), attrs))
-    for fmu in fmus:
-        for u in read_model_description(str(fmu), validate=False).unitDefinitions or []:
+    for md in descriptions:
+        for u in md.unitDefinitions or []:
             if u.baseUnit is not None and u.name not in out:
                 out[u.name] = Unit.of(u.name, u.baseUnit)
     return out
 
 
-def _variable_units(fmu: Path) -> dict[str, str]:
+def _variable_units(md) -> dict[str, str]:
     """The units an FMU's model description gives its variables (or their declared types)."""
     out = {}
-    for v in read_model_description(str(fmu), validate=False).modelVariables:
+    for v in md.modelVariables:
         unit = getattr(v, "unit", None) or getattr(getattr(v, "declaredType", None), "unit", None)
         if unit:
             out[v.name] = unit
@@ -369,6 +369,12 @@ def read_ssp(path: str | Path, extract_to: str | Path,
             owner = max(owners, key=len)  # variable names may contain dots themselves
             components[owner][1][full[len(below[owner]) + 1:]] = value
     variable_units: dict[str, dict] = {}  # component -> its FMU's variable units, when asked
+    descriptions: dict[Path, object] = {}  # FMU -> its model description, read once
+
+    def description(fmu: Path):
+        if fmu not in descriptions:
+            descriptions[fmu] = read_model_description(str(fmu), validate=False)
+        return descriptions[fmu]
 
     def unit_of(c: tuple) -> str | None:
         """A connector's unit: declared in the SSD, else its FMU variable's."""
@@ -376,7 +382,7 @@ def read_ssp(path: str | Path, extract_to: str | Path,
         if declared.get(c) or name not in components:
             return declared.get(c)
         if name not in variable_units:
-            variable_units[name] = _variable_units(components[name][0])
+            variable_units[name] = _variable_units(description(components[name][0]))
         return variable_units[name].get(c[1])
 
     defs: dict[str, Unit] | None = None
@@ -404,8 +410,9 @@ def read_ssp(path: str | Path, extract_to: str | Path,
             element_, suppress = hops[dst]
             units, carried = (carried, unit_of(dst) or carried), unit_of(dst) or carried
             if not suppress and all(units) and units[0] != units[1]:
-                defs = _units(root, [s for s, _ in components.values()]) if defs is None \
-                    else defs
+                if defs is None:
+                    defs = _units(root, [description(s) for s in
+                                         dict.fromkeys(s for s, _ in components.values())])
                 missing = [u for u in units if u not in defs]
                 if missing:
                     problems.append(f"{label}: unit {missing[0]!r} is not defined (neither in "

@@ -210,8 +210,9 @@ def build_systems(scn: Scenario, base: Path, variants: list[str] | None = None
         plant = _plant(scn, base)
     except (OrftpcError, MasterError):
         plant = None  # each variant names it
-    if plant is not None and port_problems(scn, plant):
-        raise ScenarioError(port_problems(scn, plant), scn.source)
+    problems = port_problems(scn, plant) if plant is not None else []
+    if problems:
+        raise ScenarioError(problems, scn.source)
     systems, problems = {}, []
     for v in scn.variants:
         if variants and v.name not in variants:
