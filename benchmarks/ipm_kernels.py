@@ -1,5 +1,5 @@
 """Per-call time of the interior-point method's compiled kernels
-(``orftpc_cosim.control.ipm_kernels``) against the alternatives, on the MPC's block sizes
+(``orftpc_cosim.control.ipm``) against the alternatives, on the MPC's block sizes
 (5 and 13), side by side in one run: LAPACK (or BLAS) called from compiled code (numba's
 ``np.linalg``, ``@``) and numpy called from Python (what the uncompiled method paid per
 block).
@@ -14,7 +14,7 @@ import time
 import numba
 import numpy as np
 
-from orftpc_cosim.control import ipm_kernels as k
+from orftpc_cosim.control import ipm as k
 
 REPS = 2000
 

@@ -16,7 +16,8 @@ internals (``get_problem_data``, the parameter map); only the compilation import
 a compiled problem loads and solves with numpy, scipy and Clarabel alone (a designed
 controller's pickle, :mod:`~orftpc_cosim.control.online`). It sits beside
 :mod:`~orftpc_cosim.sdp`, below both the designs that use it (the observer's, through the
-well-posed selection) and the MPC's solvers.
+well-posed selection) and the MPC's solvers; :class:`ClarabelSolver` is the MPC's online
+solver on it (the other is :class:`~orftpc_cosim.control.ipm.InteriorPointSolver`).
 """
 
 from __future__ import annotations
@@ -31,6 +32,9 @@ from orftpc_cosim.errors import SettingError
 
 if TYPE_CHECKING:
     import cvxpy as cp
+
+    from orftpc_cosim.control.lmi import Layout
+    from orftpc_cosim.control.solution import Candidate
 
 
 @dataclass(frozen=True)
@@ -153,15 +157,10 @@ class CompiledProblem:
         self.n_parameters = sum(sizes)
         self.columns = pp.var_id_to_col
         self.c, self.A0 = data["c"], sparse.csc_matrix(-A0)
-        self._dense = None
         #: The cone (:class:`Cones`).
         self.dims = Cones.of(data[ConicSolver.DIMS])
         #: Clarabel's settings (attribute name -> value).
         self.solver_options = dict(solver_options or {})
-
-    def __getstate__(self) -> dict:
-        """Pickled without the dense copy of ``A_0`` (rebuilt when first needed)."""
-        return {**self.__dict__, "_dense": None}
 
     def data(self, values: np.ndarray) -> tuple:
         """``A(p)`` (sparse) and ``b(p)`` at the parameter values.
@@ -174,30 +173,6 @@ class CompiledProblem:
         A = self.A0
         for k, dA in self.dA:
             A = A + values[k] * dA
-        return A, self.b0 + self.Bp @ values
-
-    def dense_data(self, values: np.ndarray) -> tuple:
-        """``A(p)`` as a dense C-ordered array and ``b(p)``: ``A_0`` copied and each
-        ``Delta A_k``'s few entries added (the dense solver's input, without a sparse sum
-        per sample).
-
-        Parameters
-        ----------
-        values : ndarray
-            The parameters' values, concatenated.
-        """
-        if self._dense is None:
-            ncols = self.A0.shape[1]
-            deltas = []
-            for k, dA in self.dA:
-                coo = dA.tocoo()
-                deltas.append((k, coo.row * ncols + coo.col, coo.data))
-            self._dense = (np.ascontiguousarray(self.A0.toarray()), deltas)
-        A0, deltas = self._dense
-        A = A0.copy()
-        flat = A.reshape(-1)
-        for k, idx, v in deltas:
-            flat[idx] += values[k] * v
         return A, self.b0 + self.Bp @ values
 
     def solve(self, values: np.ndarray) -> Solve:
@@ -233,3 +208,44 @@ class CompiledProblem:
         """
         c = self.columns[variable.id]
         return x[c:c + variable.size].reshape(variable.shape, order="F")
+
+
+def _clarabel_outcome(status: str) -> str:
+    """Clarabel's status as a candidate's outcome (:class:`~orftpc_cosim.control.solution.
+    Candidate`)."""
+    if status == "Solved":
+        return "solved"
+    if status == "AlmostSolved":
+        return "inaccurate"
+    return "infeasible" if "PrimalInfeasible" in status else "stall"
+
+
+class ClarabelSolver:
+    """The MPC's online solver on Clarabel (``solve(values, warm) -> Candidate``, as
+    :class:`~orftpc_cosim.control.ipm.InteriorPointSolver`): its compiled data solved as
+    they are.
+
+    Parameters
+    ----------
+    compiled : CompiledProblem
+        The program's conic data.
+    layout : Layout
+        Where its variables lie (:class:`~orftpc_cosim.control.lmi.Layout`).
+    """
+
+    def __init__(self, compiled: CompiledProblem, layout: Layout):
+        self.compiled, self.layout = compiled, layout
+
+    def solve(self, values: np.ndarray, warm: bool | None = None) -> Candidate:
+        """Solve at the parameter values (``warm`` is ignored: Clarabel starts cold).
+
+        Parameters
+        ----------
+        values : ndarray
+            The program's parameter values, concatenated.
+        warm : bool, optional
+            Ignored.
+        """
+        s = self.compiled.solve(values)
+        return self.layout.candidate(s.x, _clarabel_outcome(s.status), s.solver_time,
+                                     s.iterations, "clarabel")

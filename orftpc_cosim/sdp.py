@@ -308,7 +308,7 @@ def solve_well_posed(objective: cp.Expression, constraints: list, name: str,
         raise SettingError(f"{name}: a well-posed design takes PSD and inequality constraints "
                            f"over plain variables; this one has {data.dims}")
     cone = _Cone(data.dims)
-    A, b = data.dense_data(np.zeros(0))  # Clarabel's form: s = b - A x in the cone
+    A, b = data.A0.toarray(), data.b0.copy()  # Clarabel's form: s = b - A x in the cone
     c = np.asarray(data.c, float)
     # Clarabel's last iterate of min f, whatever its status but infeasible, bounds the
     # interior point's objective (a start near the path); it does not enter the result

@@ -42,7 +42,10 @@ is ``C_z (A_r X + B_r Y) X^{-1} M_r X^{-T} (\cdot)^T C_z^T``, and
 makes the LMI above sufficient; it is affine in ``(A_r, B_r, M_r)``, so it holds for every
 convex combination with the same weights. :func:`mpc_lmis` builds them from cvxpy
 expressions (the problem) or from arrays (the certificate check), so the two cannot
-disagree.
+disagree. The variables come as :class:`LMIVariables` (cvxpy expressions or arrays), or lie
+in a solver's solution vector where a :class:`Layout` says; :func:`certificate_margin` checks
+a candidate of any solver, against the output bounds of :func:`output_bounds` and
+:func:`certified_bounds`.
 
 Notes
 -----
@@ -52,7 +55,9 @@ the parameter-dependent ``M_r``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -84,6 +89,90 @@ class LMIVariables(NamedTuple):
     M: Sequence
     Z: object
     Zo: object = None
+
+
+@dataclass(frozen=True)
+class Entry:
+    """Where one decision variable lies in a solution vector.
+
+    Attributes
+    ----------
+    offset : int
+        Its first entry.
+    shape : tuple
+        Its shape (column-major, as cvxpy lays it out).
+    T : ndarray or None
+        For a symmetric matrix stored as its upper triangle: the map from that vector to
+        the matrix's entries.
+    """
+
+    offset: int
+    shape: tuple
+    T: np.ndarray | None = None
+
+    def read(self, x: np.ndarray) -> np.ndarray:
+        """The variable's value in the solution vector ``x``.
+
+        Parameters
+        ----------
+        x : ndarray
+            A solution vector.
+        """
+        size = math.prod(self.shape) if self.T is None else self.T.shape[1]
+        v = x[self.offset:self.offset + size]
+        if self.T is None:
+            return v.reshape(self.shape, order="F")
+        n = self.shape[0]
+        return (self.T @ v).reshape(n, n)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """The decision matrices of the robust MPC's program in a solution vector.
+
+    Attributes
+    ----------
+    gamma, Y : Entry
+        ``gamma`` and ``Y``.
+    X : Entry or None
+        ``X``; ``None`` with a common Lyapunov matrix (``X = M``).
+    M : tuple of Entry
+        ``M_r`` (one with a common Lyapunov matrix).
+    Z : Entry or None
+        ``Zhat``; ``None`` with one input, where it is the constant ``Zfixed``.
+    Zfixed : float
+        ``Zhat`` with one input (``1 - strict``).
+    Zo, sigma : Entry or None
+        The output bound matrix and the soft bounds' slack, where the program has them.
+    """
+
+    gamma: Entry
+    X: Entry | None
+    Y: Entry
+    M: tuple
+    Z: Entry | None
+    Zfixed: float
+    Zo: Entry | None = None
+    sigma: Entry | None = None
+
+    def candidate(self, x: np.ndarray, outcome: str, solver_time: float, iterations: int,
+                  path: str) -> Candidate:
+        """The :class:`Candidate` of solution vector ``x``.
+
+        Parameters
+        ----------
+        x : ndarray
+            The solver's primal vector.
+        outcome, solver_time, iterations, path
+            As :class:`Candidate`.
+        """
+        Ms = [m.read(x) for m in self.M]
+        X = Ms[0] if self.X is None else self.X.read(x)
+        Z = self.Z.read(x) if self.Z is not None else np.full((1, 1), self.Zfixed)
+        Zo = self.Zo.read(x) if self.Zo is not None else None
+        sigma = self.sigma.read(x) if self.sigma is not None else None
+        return Candidate(outcome, float(self.gamma.read(x)), X, self.Y.read(x), Ms, Z,
+                         solver_time, iterations, Zo, sigma, path)
 
 
 def mpc_lmis(lib, p: MPCProblem, v: LMIVariables, d_col, uscale=1.0, dscale=1.0) -> list:
@@ -201,3 +290,56 @@ def certificate_margin(p: MPCProblem, c: Candidate, d: np.ndarray, s: float,
     for ms in by_size.values():  # one batched eigenvalue call per size
         worst = min(worst, float(np.min(np.linalg.eigvalsh(np.stack(ms))[:, 0])))
     return worst
+
+
+def output_bounds(p: MPCProblem, s: float, eps: float) -> np.ndarray:
+    """The bounds on ``(Z_o)_jj`` of the problem scaled to the unit state (state norm ``s``),
+    the outputs normalized by their limits, tightened by ``eps``: ``(1 - eps) / s^2``.
+
+    Parameters
+    ----------
+    p : MPCProblem
+        The problem.
+    s : float
+        The state's norm.
+    eps : float
+        The tightening.
+    """
+    return np.full(p.nz, (1 - eps) / s**2)
+
+
+def certified_bounds(p: MPCProblem, s: float, sigma: np.ndarray | None) -> np.ndarray | None:
+    """The output bounds a candidate is certified against: the limits untightened,
+    ``1 / s^2``, plus the soft form's slack ``sigma``; ``None`` without outputs.
+
+    Parameters
+    ----------
+    p : MPCProblem
+        The problem.
+    s : float
+        The state's norm.
+    sigma : ndarray or None
+        The candidate's slack (``None``: the hard form).
+    """
+    if not p.nz:
+        return None
+    return output_bounds(p, s, 0.0) + (np.maximum(sigma, 0.0) if sigma is not None else 0.0)
+
+
+def output_slack(p: MPCProblem, c: Candidate, s: float) -> float:
+    """How far a soft candidate's certified output bound lies beyond the limit [output
+    units], ``max_j (sqrt((Z_o)_jj) s z_max,j - z_max,j)^+``; 0 for a hard one.
+
+    Parameters
+    ----------
+    p : MPCProblem
+        The problem.
+    c : Candidate
+        The candidate.
+    s : float
+        The state's norm.
+    """
+    if c.sigma is None:
+        return 0.0
+    bound = np.sqrt(np.maximum(c.Zo.diagonal(), 0.0)) * s * p.zmax
+    return float(np.max(np.maximum(bound - p.zmax, 0.0)))

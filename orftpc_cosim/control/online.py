@@ -17,10 +17,12 @@ to ``>= strict I``. The pieces, each in its module: the problem's data
 (:mod:`~orftpc_cosim.control.problem`), the LMIs and the certificate
 (:mod:`~orftpc_cosim.control.lmi`), the cvxpy program built once with the state as a
 parameter (:mod:`~orftpc_cosim.control.program`), and the online solvers of its compiled
-data with their fallback chain (:mod:`~orftpc_cosim.control.solvers`; ``fast=False`` calls
-``Problem.solve`` instead, for comparison). One sample here: scale, walk the chain, certify,
-update the gain. The offline mode of method.md 5.3 is :mod:`orftpc_cosim.control.offline`.
-State normalization is the caller's: the controller hands this class the normalized model.
+data (:class:`~orftpc_cosim.control.ipm.InteriorPointSolver`,
+:class:`~orftpc_cosim.compiled.ClarabelSolver`; ``fast=False`` calls ``Problem.solve``
+instead, for comparison). One sample, here: scale, walk the fallback chain (data,
+:data:`CHAINS`), certify, update the gain. The offline mode of method.md 5.3 is
+:mod:`orftpc_cosim.control.offline`. State normalization is the caller's: the controller
+hands this class the normalized model.
 """
 
 from __future__ import annotations
@@ -31,8 +33,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from orftpc_cosim.control.lmi import certificate_margin
-from orftpc_cosim.control.problem import MPCProblem, mpc_problem
+from orftpc_cosim.control.lmi import (
+    certificate_margin,
+    certified_bounds,
+    output_bounds,
+    output_slack,
+)
+from orftpc_cosim.control.problem import mpc_problem
 from orftpc_cosim.control.solution import (
     SOLVE_PATHS,
     SOLVERS,
@@ -41,37 +48,43 @@ from orftpc_cosim.control.solution import (
     LMISolution,
     MPCSolution,
 )
-from orftpc_cosim.control.solvers import CHAINS, solve_chain
 from orftpc_cosim.errors import InfeasibleLMIError, SettingError
 
 if TYPE_CHECKING:
     from orftpc_cosim.control.program import LMIProgram
 
-#: Relative suboptimality of a design solve's selected point (:meth:`RobustMPC.design`).
-DESIGN_DELTA = 1e-5
+#: The solves each solver setting tries, in order, as ``(path, solver, warm)``: the first
+#: whose candidate is final (solved; or infeasible from a cold start; or the last) gives the
+#: sample's candidate, named by its path.
+CHAINS = {"clarabel": (("clarabel", "clarabel", False),),
+          "ipm": (("ipm", "ipm", True), ("ipm-cold", "ipm", False),
+                  ("clarabel", "clarabel", False))}
+def solve_chain(solvers: dict, chain: tuple, values: np.ndarray) -> Candidate:
+    """Walk ``chain`` (an entry of :data:`CHAINS`): the first final candidate, with the time
+    and the iterations of every solve tried. A warm start is skipped where there is no
+    point to start from.
 
-
-def _zbound(p: MPCProblem, s: float, eps: float) -> np.ndarray:
-    """The bounds on ``(Z_o)_jj`` of the problem scaled to the unit state (state norm ``s``),
-    the outputs normalized by their limits, tightened by ``eps``: ``(1 - eps) / s^2``."""
-    return np.full(p.nz, (1 - eps) / s**2)
-
-
-def _relaxed(p: MPCProblem, s: float, sigma: np.ndarray | None) -> np.ndarray | None:
-    """The output bounds a candidate is certified against: the limits untightened,
-    ``1 / s^2``, plus the soft form's slack ``sigma``; ``None`` without outputs."""
-    if not p.nz:
-        return None
-    return _zbound(p, s, 0.0) + (np.maximum(sigma, 0.0) if sigma is not None else 0.0)
-
-
-def _slack(p: MPCProblem, c: Candidate, s: float) -> float:
-    """How far a soft candidate's certified output bound lies beyond the limit [output
-    units], ``max_j (sqrt((Z_o)_jj) s z_max,j - z_max,j)^+``; 0 for a hard one."""
-    if c.sigma is None:
-        return 0.0
-    bound = np.sqrt(np.maximum(c.Zo.diagonal(), 0.0)) * s * p.zmax
-    return float(np.max(np.maximum(bound - p.zmax, 0.0)))
+    Parameters
+    ----------
+    solvers : dict
+        Solver name -> solver (``solve(values, warm) -> Candidate``).
+    chain : tuple of (path, solver, warm)
+        The solves to try.
+    values : ndarray
+        The program's parameter values, concatenated.
+    """
+    spent, iterations = 0.0, 0
+    for k, (path, name, warm) in enumerate(chain):
+        solver = solvers[name]
+        if warm and not solver.can_warm:
+            continue
+        c = solver.solve(values, warm=warm)
+        spent, iterations = spent + c.solver_time, iterations + c.iterations
+        if c.outcome == "solved" or (c.outcome == "infeasible" and not warm) \
+                or k == len(chain) - 1:
+            c.solver_time, c.iterations, c.path = spent, iterations, path
+            return c
+    raise AssertionError("a chain ends with a solve that is always final")
 
 
 class RobustMPC:
@@ -218,7 +231,8 @@ class RobustMPC:
 
         Its optimum is flat (the gains of Clarabel's point moved by 1.6e-3 with the CPU):
         the solution is the central-path point of :func:`~orftpc_cosim.sdp.solve_well_posed`
-        whose gap is ``DESIGN_DELTA = 1e-5`` of its ``gamma``, unique and interior (a closed-form
+        whose gap is ``DESIGN_DELTA = 1e-5`` of its ``gamma``
+        (:mod:`~orftpc_cosim.control.program`), unique and interior (a closed-form
         optimum, such as the LQR gain of one vertex, is met to about 1e-5).
 
         Parameters
@@ -244,40 +258,11 @@ class RobustMPC:
                                      "degenerate (method.md 5.2)")
         hard, soft = self.programs
         try:
-            return self._design(hard, xn, sc, inside, strict)
+            return hard.design(xn, sc, inside, self.strict if strict is None else strict)
         except InfeasibleLMIError:
             if soft is None:
                 raise
-            return self._design(soft, xn, sc, inside, strict)
-
-    def _design(self, prog: LMIProgram, xn: np.ndarray, sc: float, inside,
-                strict) -> LMISolution:
-        from orftpc_cosim.sdp import solve_well_posed  # design time: cvxpy
-
-        p, cons = self.p, list(prog.problem.constraints)
-        bounds = [np.asarray(b, float) / sc**2 for b in inside or []]
-        for m, bound in zip(prog.Msym, bounds):
-            gap = bound - m.expr
-            cons.append(0.5 * (gap + gap.T) >> prog.eps * np.eye(self.nx))
-        eps = self.strict if strict is None else strict
-        limits = _zbound(p, sc, eps) if prog.zbound is not None else None
-        prog.set_values(xn / sc, sc, eps, limits)
-        what = "robust MPC LMI" + (" with the output limits" if limits is not None else "")
-        try:
-            # the level's point that rounding cannot move (its optimum is flat): the
-            # central-path point of orftpc_cosim.sdp, within delta of the least gamma
-            solve_well_posed(prog.problem.objective.args[0], cons, what, delta=DESIGN_DELTA)
-        except InfeasibleLMIError as exc:
-            raise InfeasibleLMIError(f"{exc}. " + self._hint(sc)) from None
-        c = prog.values("solved")
-        margin = certificate_margin(p, c, xn / sc, sc, _relaxed(p, sc, c.sigma))
-        for M, bound in zip(c.M, bounds):
-            margin = min(margin, float(np.linalg.eigvalsh(bound - M)[0]))
-        if margin < 0:
-            raise InfeasibleLMIError(f"{what}: certificate margin {margin:.3g} < 0 (an LMI "
-                                     "is violated). " + self._hint(sc))
-        return LMISolution(gamma=c.gamma * sc**2, F=np.linalg.solve(c.X.T, c.Y.T).T,
-                           M=[sc**2 * M for M in c.M], margin=margin, slack=_slack(p, c, sc))
+            return soft.design(xn, sc, inside, self.strict if strict is None else strict)
 
     def _certified_gain(self, c: Candidate, d: np.ndarray, sc: float) -> np.ndarray | None:
         """``Y X^-1`` of a candidate that passes the certificate check, else ``None``."""
@@ -288,13 +273,8 @@ class RobustMPC:
             Fn = np.linalg.solve(c.X.T, c.Y.T).T
         except np.linalg.LinAlgError:
             return None
-        margin = certificate_margin(self.p, c, d, sc, _relaxed(self.p, sc, c.sigma))
+        margin = certificate_margin(self.p, c, d, sc, certified_bounds(self.p, sc, c.sigma))
         return Fn if margin >= 0 else None
-
-    def _hint(self, sc: float) -> str:
-        return (f"Likely cause: the state (norm {sc:.3g}) is outside the region where "
-                "|u| <= umax can be certified, or it lies outside the previous ellipsoid; "
-                "start from a smaller state.")
 
     # ----- online -------------------------------------------------------------------------
     def solve(self, x) -> MPCSolution:
@@ -319,7 +299,7 @@ class RobustMPC:
         sc = float(np.linalg.norm(xn))
         status, certified, solver_time, iters, excess, path = "skipped", False, 0.0, 0, 0.0, ""
         if sc >= self.min_norm:
-            bounds = _zbound(self.p, sc, self.strict)
+            bounds = output_bounds(self.p, sc, self.strict)
             values = np.r_[xn / sc, sc, 1.0 / sc, bounds]
             for k, solvers in enumerate(self.solvers):  # soft bounds only where hard ones fail
                 if solvers is None:
@@ -333,7 +313,7 @@ class RobustMPC:
                     self.F = np.diag(self.umax) @ Fn
                     self.gamma = c.gamma * sc**2
                     status = "optimal" if c.outcome == "solved" else "inaccurate"
-                    excess = _slack(self.p, c, sc)
+                    excess = output_slack(self.p, c, sc)
                     break
                 status = c.outcome if c.outcome in ("infeasible", "stall") else "uncertified"
         self.counts[status] += 1

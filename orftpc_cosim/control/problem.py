@@ -11,7 +11,7 @@ needs no cvxpy to hold it.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -47,6 +47,8 @@ class MPCProblem:
         Soft output bounds where the hard ones fail.
     slack_weight : float
         Weight of the soft bounds' slack.
+    nx, nu, nz : int
+        State, input and constrained-output dimensions (from the matrices).
     """
 
     A: tuple
@@ -62,21 +64,14 @@ class MPCProblem:
     strict: float
     soft: bool
     slack_weight: float
+    nx: int = field(init=False)
+    nu: int = field(init=False)
+    nz: int = field(init=False)
 
-    @property
-    def nx(self) -> int:
-        """State dimension."""
-        return self.A[0].shape[0]
-
-    @property
-    def nu(self) -> int:
-        """Input dimension."""
-        return self.B[0].shape[1]
-
-    @property
-    def nz(self) -> int:
-        """Number of constrained outputs."""
-        return len(self.zmax)
+    def __post_init__(self):
+        for name, value in (("nx", self.A[0].shape[0]), ("nu", self.B[0].shape[1]),
+                            ("nz", len(self.zmax))):
+            object.__setattr__(self, name, int(value))
 
 
 def _psd_sqrt(M: np.ndarray) -> np.ndarray:

@@ -6,8 +6,9 @@ subject to the LMIs of :func:`~orftpc_cosim.control.lmi.mpc_lmis`, each ``>= str
 ``diag(Zhat) <= 1 - strict`` and ``diag(Z_o) <= zbound (+ sigma)``. The unit state ``d``, the
 input LMI's ``s``, the disturbance scale and the output bounds are ``cp.Parameter`` s, so
 that the program compiles once (:class:`~orftpc_cosim.compiled.CompiledProblem`) and
-the online solvers (:mod:`~orftpc_cosim.control.solvers`) re-solve its data with numpy: the
-:class:`~orftpc_cosim.control.solvers.Layout` it builds says where each matrix lies.
+the online solvers (:class:`~orftpc_cosim.compiled.ClarabelSolver`,
+:class:`~orftpc_cosim.control.ipm.InteriorPointSolver`) re-solve its data without cvxpy: the
+:class:`~orftpc_cosim.control.lmi.Layout` it builds says where each matrix lies.
 """
 
 from __future__ import annotations
@@ -17,12 +18,24 @@ import warnings
 import cvxpy as cp
 import numpy as np
 
-from orftpc_cosim.compiled import CompiledProblem
-from orftpc_cosim.control.lmi import LMIVariables, mpc_lmis
+from orftpc_cosim.compiled import ClarabelSolver, CompiledProblem
+from orftpc_cosim.control.lmi import (
+    Entry,
+    Layout,
+    LMIVariables,
+    certificate_margin,
+    certified_bounds,
+    mpc_lmis,
+    output_bounds,
+    output_slack,
+)
 from orftpc_cosim.control.problem import MPCProblem
-from orftpc_cosim.control.solution import Candidate
-from orftpc_cosim.control.solvers import ClarabelSolver, Entry, InteriorPointSolver, Layout
+from orftpc_cosim.control.solution import Candidate, LMISolution
+from orftpc_cosim.errors import InfeasibleLMIError
 from orftpc_cosim.sdp import SymmetricVariable
+
+#: Relative suboptimality of a design solve's selected point (:meth:`LMIProgram.design`).
+DESIGN_DELTA = 1e-5
 
 
 class LMIProgram:
@@ -92,7 +105,7 @@ class LMIProgram:
                 m = 0.5 * (m + m.T)
             cons.append(m >> self.eps * np.eye(m.shape[0]))
         self.problem = cp.Problem(cp.Minimize(objective), cons)
-        #: The online solvers by name (:data:`~orftpc_cosim.control.solvers.CHAINS`).
+        #: The online solvers by name (:data:`~orftpc_cosim.control.online.CHAINS`).
         self.solvers: dict = {}
         #: The compiled data they solve (``None`` unless ``fast``).
         self.compiled = None
@@ -101,7 +114,9 @@ class LMIProgram:
                                             solver_options)
             layout = self._layout(self.compiled)
             self.solvers["clarabel"] = ClarabelSolver(self.compiled, layout)
-            if solver == "ipm":
+            if solver == "ipm":  # numba (and its compilation, cached) only where it is used
+                from orftpc_cosim.control.ipm import InteriorPointSolver
+
                 self.solvers["ipm"] = InteriorPointSolver(self.compiled, layout, ipm_options)
 
     def _layout(self, compiled: CompiledProblem) -> Layout:
@@ -141,6 +156,59 @@ class LMIProgram:
         self.eps.value = eps
         if self.zbound is not None:
             self.zbound.value = zbound
+
+    def design(self, xn: np.ndarray, sc: float, inside, eps: float) -> LMISolution:
+        r"""The certified solution of this program at state ``xn`` (norm ``sc``), scaled to the
+        unit state (:meth:`~orftpc_cosim.control.online.RobustMPC.design`), with the nesting
+        bounds ``M_r \preceq inside_r`` and the tightening ``eps``: the central-path point of
+        :func:`~orftpc_cosim.sdp.solve_well_posed` within ``DESIGN_DELTA`` of the least
+        ``gamma`` (the optimum is flat), checked by
+        :func:`~orftpc_cosim.control.lmi.certificate_margin` and by the nesting's eigenvalues.
+
+        Parameters
+        ----------
+        xn : ndarray
+            The state.
+        sc : float
+            Its norm.
+        inside : sequence of ndarray or None
+            Nesting bounds.
+        eps : float
+            Tightening.
+
+        Raises
+        ------
+        InfeasibleLMIError
+            When the LMIs have no strictly feasible point, the selection fails, or the
+            certificate (or the nesting) fails the eigenvalue check.
+        """
+        from orftpc_cosim.sdp import solve_well_posed
+
+        p, cons = self.p, list(self.problem.constraints)
+        bounds = [np.asarray(b, float) / sc**2 for b in inside or []]
+        for m, bound in zip(self.Msym, bounds):
+            gap = bound - m.expr
+            cons.append(0.5 * (gap + gap.T) >> self.eps * np.eye(p.nx))
+        limits = output_bounds(p, sc, eps) if self.zbound is not None else None
+        self.set_values(xn / sc, sc, eps, limits)
+        what = "robust MPC LMI" + (" with the output limits" if limits is not None else "")
+        hint = (f"Likely cause: the state (norm {sc:.3g}) is outside the region where "
+                "|u| <= umax can be certified, or it lies outside the previous ellipsoid; "
+                "start from a smaller state.")
+        try:
+            solve_well_posed(self.problem.objective.args[0], cons, what, delta=DESIGN_DELTA)
+        except InfeasibleLMIError as exc:
+            raise InfeasibleLMIError(f"{exc}. {hint}") from None
+        c = self.values("solved")
+        margin = certificate_margin(p, c, xn / sc, sc, certified_bounds(p, sc, c.sigma))
+        for M, bound in zip(c.M, bounds):
+            margin = min(margin, float(np.linalg.eigvalsh(bound - M)[0]))
+        if margin < 0:
+            raise InfeasibleLMIError(f"{what}: certificate margin {margin:.3g} < 0 (an LMI "
+                                     f"is violated). {hint}")
+        return LMISolution(gamma=c.gamma * sc**2, F=np.linalg.solve(c.X.T, c.Y.T).T,
+                           M=[sc**2 * M for M in c.M], margin=margin,
+                           slack=output_slack(p, c, sc))
 
     def solve_naive(self, d: np.ndarray, s: float, zbound: np.ndarray | None) -> Candidate:
         """Solve through ``Problem.solve`` (Clarabel) at these parameters, the constructor's

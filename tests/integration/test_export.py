@@ -378,7 +378,7 @@ def test_an_exported_ipm_controller_compiles_once_per_machine(exports, tmp_path)
         return {p: p.stat().st_mtime_ns for p in (tmp_path / "cache").rglob("*.nb[ic]")}
 
     first = run("one")
-    kernels = [p for p in first if p.name.startswith("ipm_kernels.")]
+    kernels = [p for p in first if p.name.startswith("ipm.")]
     assert kernels and all(p.is_relative_to(tmp_path / "cache" / "sources") for p in kernels)
     assert run("two") == first
     assert (tmp_path / "two" / "trace.csv").read_bytes() == \

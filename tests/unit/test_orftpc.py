@@ -99,3 +99,50 @@ def test_without_an_observer_the_mpc_sees_the_measured_state():
     np.testing.assert_allclose(d.x_hat, x, rtol=1e-14)
     assert np.all(d.f_hat == 0) and d.status == "optimal" and np.isfinite(d.gamma)
     assert abs(u[0]) <= c.settings.umax
+
+
+def test_one_sample_runs_in_seven_files_each_entered_from_above():
+    """The route of one sample of the default online MPC (``solver = "ipm"``), from the
+    slave's ``set_inputs`` to ``u``, traced: the package's code it runs lies in seven files
+    (the slave, the controller, the observer, the model's scheduling, the MPC, the LMIs and
+    their certificate, the solver), and no file is entered from a file it called (no
+    back-and-forth up the call chain)."""
+    import os
+    import sys
+
+    from orftpc_cosim.blocks.controller import ORFTPCController
+
+    root = os.path.dirname(os.path.dirname(sys.modules["orftpc_cosim"].__file__))
+    c = design_controller(physical_model(), ORFTPCSettings(solver="ipm"))
+    slave = ORFTPCController("controller", c)
+    inputs = [{"y_f[1]": 0.01 * k, "y_f[2]": 0.1 - 0.02 * k} for k in range(4)]
+    for values in inputs[:3]:
+        slave.set_inputs(values)
+    files, back = set(), []
+
+    def profile(frame, event, arg):
+        if event != "call":
+            return
+        chain, f = [], frame
+        while f is not None:  # the package's files on the stack, the callee's first
+            name = os.path.relpath(f.f_code.co_filename, root)
+            if name.startswith("orftpc_cosim") and (not chain or chain[-1] != name):
+                chain.append(name)
+            f = f.f_back
+        if chain:
+            files.add(chain[0])
+            if chain[0] in chain[2:]:
+                back.append(chain)
+
+    sys.setprofile(profile)
+    try:
+        slave.set_inputs(inputs[3])
+    finally:
+        sys.setprofile(None)
+    assert sorted(files) == sorted([
+        "orftpc_cosim/blocks/controller.py", "orftpc_cosim/control/orftpc.py",
+        "orftpc_cosim/estimation/dynamic_fault.py", "orftpc_cosim/model/lpv.py",
+        "orftpc_cosim/control/online.py", "orftpc_cosim/control/lmi.py",
+        "orftpc_cosim/control/ipm.py"])
+    assert not back
+    assert slave.diagnostics[-1].path == "ipm"
