@@ -32,7 +32,8 @@ RUNS = {"paper": "examples/paper.toml", "small_bump": "examples/paper_small_bump
         "paper_stroke": "examples/paper_stroke.toml",
         "offline_states": "examples/offline_states.toml",
         "equal_weights": "examples/equal_weights.toml",
-        "linear_plant": "examples/linear_plant.toml"}
+        "linear_plant": "examples/linear_plant.toml",
+        "acc_cost": "examples/acc_cost.toml"}
 #: Run -> the figures of it the docs show (copied to ``docs/figures/``).
 FIGURES = {"paper": ("passive_vs_active.png",)}
 #: Name -> the commands whose last one prints what the docs quote (``{tmp}``: a scratch

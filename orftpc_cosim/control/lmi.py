@@ -20,7 +20,15 @@ For a state ``x`` (the unit state ``d`` of the rescaled problem, see
     \end{bmatrix} \succeq 0 \quad \forall (r, j)
 
 (the ``mu_d`` row and column only with a disturbance weight; one ``j`` per ``r`` with a common
-Lyapunov matrix, where ``M_r = X`` and the state and input LMIs are one each). The input LMI
+Lyapunov matrix, where ``M_r = X`` and the state and input LMIs are one each). With a
+performance output ``z_p = C_{p,r} x + D_{p,r} u`` whose ``|z_p|^2`` the stage cost adds (the
+body acceleration, whose cost couples state and input), the cost LMI has one more row and
+column, ``C_{p,r} X + D_{p,r} Y`` against ``gamma I``: the rows ``Q^{1/2} X``, ``R^{1/2} Y``
+stand for the stage cost ``|W x_k + V u_k|^2`` with ``W = [Q^{1/2}; 0; C_p]``,
+``V = [0; R^{1/2}; D_p]``, and Kothare's derivation (the Schur complement of
+``V(x_{k+1}) - V(x_k) <= -stage cost / gamma`` with ``u = F x``, ``F = Y X^{-1}``) goes through
+with ``W X + V Y`` in place of ``[Q^{1/2} X; R^{1/2} Y]``; it stays affine in the vertex
+data. The input LMI
 is Kothare's ``[Z, Y; Y^T, X^T + X - M_r] >= 0``, ``Z_ii <= 1 / s^2`` of the problem scaled to
 the unit state (``s = |x|``), written after the congruence ``diag(s I, I)`` with
 ``Zhat = s^2 Z``: its bound is 1 at every state, where ``1 / s^2`` made the small states'
@@ -216,24 +224,25 @@ def mpc_lmis(lib, p: MPCProblem, v: LMIVariables, d_col, uscale=1.0, dscale=1.0)
     gq, gr = g * np.eye(nq), g * np.eye(nrr)
     for r in range(nr):
         AXBY = A[r] @ X + B[r] @ Y
+        # the cost's rows: Q^1/2 X, R^1/2 Y and the performance output C_p X + D_p Y
+        perf = [(QX, gq), (RY, gr)]
+        if p.Cp:
+            npf = p.Cp[r].shape[0]
+            perf.append((p.Cp[r] @ X + p.Dp[r] @ Y, g * np.eye(npf)))
+        sizes = [gi.shape[0] for _, gi in perf]
         for j in range(nr):
+            nw = D[r].shape[1] if D else 0
+            Dr = dscale * D[r] if D else None
+            head = [[XX - M[r]] + ([zeros((nx, nw))] if D else []) + [AXBY.T]
+                    + [b.T for b, _ in perf]]
             if D:
-                nw = D[r].shape[1]
-                Dr = dscale * D[r]
-                rows = [
-                    [XX - M[r], zeros((nx, nw)), AXBY.T, QX.T, RY.T],
-                    [zeros((nw, nx)), p.mu_d * np.eye(nw), Dr.T, zeros((nw, nq)),
-                     zeros((nw, nrr))],
-                    [AXBY, Dr, M[j], zeros((nx, nq)), zeros((nx, nrr))],
-                    [QX, zeros((nq, nw)), zeros((nq, nx)), gq, zeros((nq, nrr))],
-                    [RY, zeros((nrr, nw)), zeros((nrr, nx)), zeros((nrr, nq)), gr]]
-            else:
-                rows = [
-                    [XX - M[r], AXBY.T, QX.T, RY.T],
-                    [AXBY, M[j], zeros((nx, nq)), zeros((nx, nrr))],
-                    [QX, zeros((nq, nx)), gq, zeros((nq, nrr))],
-                    [RY, zeros((nrr, nx)), zeros((nrr, nq)), gr]]
-            out.append(("cost", block(rows)))
+                head.append([zeros((nw, nx)), p.mu_d * np.eye(nw), Dr.T]
+                            + [zeros((nw, n)) for n in sizes])
+            head.append([AXBY] + ([Dr] if D else []) + [M[j]] + [zeros((nx, n)) for n in sizes])
+            tail = [[b] + ([zeros((n, nw))] if D else []) + [zeros((n, nx))]
+                    + [gi if k == i else zeros((n, sizes[k])) for k in range(len(perf))]
+                    for i, ((b, gi), n) in enumerate(zip(perf, sizes))]
+            out.append(("cost", block(head + tail)))
             if common:
                 break
     if p.nz:

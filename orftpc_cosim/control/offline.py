@@ -67,7 +67,7 @@ class OfflineRobustMPC:
 
     Parameters
     ----------
-    vertices, Q, R, umax, lyapunov, disturbance_weight, solver_options
+    vertices, Q, R, umax, lyapunov, disturbance_weight, solver_options, performance
         As for :class:`~orftpc_cosim.control.online.RobustMPC`.
     output_constraints, soft, slack_weight
         Output (stroke) constraints, as for :class:`~orftpc_cosim.control.online.RobustMPC`:
@@ -106,7 +106,7 @@ class OfflineRobustMPC:
                  disturbance_weight: float | None = None, interpolate: bool = True,
                  strict: float = 1e-4, solver_options: dict | None = None,
                  output_constraints: Sequence | None = None, soft: bool = True,
-                 slack_weight: float = 1e3):
+                 slack_weight: float = 1e3, performance: Sequence | None = None):
         from orftpc_cosim.control.online import RobustMPC  # design time only: cvxpy
 
         t0 = time.perf_counter()
@@ -114,7 +114,7 @@ class OfflineRobustMPC:
                               disturbance_weight=disturbance_weight, fast=False,
                               solver_options=solver_options,
                               output_constraints=output_constraints, soft=soft,
-                              slack_weight=slack_weight)
+                              slack_weight=slack_weight, performance=performance)
         lmi = self._lmi
         states = np.atleast_2d(np.asarray(states, float))
         if states.ndim != 2 or states.shape[1] != lmi.nx or len(states) == 0:

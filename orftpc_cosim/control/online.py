@@ -137,6 +137,9 @@ class RobustMPC:
     slack_weight : float
         Weight of the slack in the soft problem (in the units of the scaled problem, the
         outputs normalized by their limits).
+    performance : sequence of (C_p, D_p), optional
+        A performance output ``z_p = C_p x + D_p u`` per vertex (or one for all), whose
+        ``|z_p|^2`` the stage cost adds (:mod:`~orftpc_cosim.control.lmi`).
 
     Raises
     ------
@@ -153,20 +156,20 @@ class RobustMPC:
                  fast: bool = True, strict: float = 1e-4, solver_options: dict | None = None,
                  output_constraints: Sequence | None = None, soft: bool = True,
                  slack_weight: float = 1e3, solver: str = "clarabel",
-                 ipm_options: dict | None = None):
+                 ipm_options: dict | None = None, performance: Sequence | None = None):
         self._arguments = dict(vertices=vertices, Q=Q, R=R, umax=umax, lyapunov=lyapunov,
                                disturbance_weight=disturbance_weight, min_norm=min_norm,
                                fast=fast, strict=strict, solver_options=solver_options,
                                output_constraints=output_constraints, soft=soft,
                                slack_weight=slack_weight, solver=solver,
-                               ipm_options=ipm_options)
+                               ipm_options=ipm_options, performance=performance)
         if solver not in SOLVERS:
             raise SettingError(f"solver {solver!r} is unknown; expected one of {list(SOLVERS)}")
         if solver == "ipm" and not fast:
             raise SettingError("solver 'ipm' needs fast=True (it solves the compiled data)")
         #: The problem's data (:class:`~orftpc_cosim.control.problem.MPCProblem`).
         self.p = p = mpc_problem(vertices, Q, R, umax, lyapunov, disturbance_weight,
-                                 output_constraints, soft, slack_weight, strict)
+                                 output_constraints, soft, slack_weight, strict, performance)
         self.nx, self.nu, self.umax, self.lyapunov = p.nx, p.nu, p.umax, lyapunov
         self.min_norm, self.fast, self.strict, self.solver = min_norm, fast, strict, solver
         self.chain = CHAINS[solver]

@@ -186,7 +186,8 @@ def design_controller(model: LPVModel, settings: ORFTPCSettings) -> ORFTPC:
     designs the observer gains (method.md 4.4 or eq. 9, :func:`~orftpc_cosim.estimation.
     design.design_observer`) and the MPC: online (5.2, the program compiled once) or the
     offline levels (5.3); output rows in SI act on ``x = Sx x_n``, so the model's row is
-    ``c Sx``.
+    ``c Sx``; with ``acc_weight`` the model's performance output (the body acceleration) joins
+    the stage cost, ``acc_weight |C_p Sx x_n + D_p Su u_n|^2``.
 
     Parameters
     ----------
@@ -224,14 +225,23 @@ def design_controller(model: LPVModel, settings: ORFTPCSettings) -> ORFTPC:
         record = ObserverRecord(design.gamma, design.margin)
     args = (list(zip(n.A, n.B, n.D)), s.Q * np.eye(n.nx), s.R * np.eye(n.nu), 1.0)
     outputs = [(np.asarray(row, float) @ n.Sx, limit) for row, limit in s.output_rows()]
+    perf = None  # the body acceleration in the stage cost: its weight times |x4'|^2
+    if s.acc_weight:
+        if n.Cp is None:
+            raise ScenarioError(["controller acc_weight needs a model with a performance "
+                                 "output (the body acceleration); this model has none"],
+                                "controller")
+        perf = [(np.sqrt(s.acc_weight) * c, np.sqrt(s.acc_weight) * d)
+                for c, d in zip(n.Cp, n.Dp)]
     extra = dict(output_constraints=outputs, soft=s.output_form == "soft",
                  slack_weight=s.slack_weight) if outputs else {}
     if s.mpc == "offline":
         x1 = np.linalg.solve(n.Sx, np.asarray(s.offline_state, float))
         mpc = designed(OfflineRobustMPC, *args,
                        geometric_states(x1, s.offline_levels, s.offline_ratio),
-                       lyapunov=s.lyapunov, disturbance_weight=s.disturbance_weight, **extra)
+                       lyapunov=s.lyapunov, disturbance_weight=s.disturbance_weight,
+                       performance=perf, **extra)
     else:
         mpc = RobustMPC(*args, lyapunov=s.lyapunov, disturbance_weight=s.disturbance_weight,
-                        fast=s.fast, solver=s.solver, **extra)
+                        fast=s.fast, solver=s.solver, performance=perf, **extra)
     return ORFTPC(n, observer, mpc, s, record)

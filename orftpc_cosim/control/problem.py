@@ -47,6 +47,9 @@ class MPCProblem:
         Soft output bounds where the hard ones fail.
     slack_weight : float
         Weight of the soft bounds' slack.
+    Cp, Dp : tuple of ndarray
+        Performance output per vertex, ``z_p = C_p,r x + D_p,r diag(umax) u``, whose
+        ``|z_p|^2`` the cost adds (empty without one).
     nx, nu, nz : int
         State, input and constrained-output dimensions (from the matrices).
     """
@@ -64,6 +67,8 @@ class MPCProblem:
     strict: float
     soft: bool
     slack_weight: float
+    Cp: tuple = ()
+    Dp: tuple = ()
     nx: int = field(init=False)
     nu: int = field(init=False)
     nz: int = field(init=False)
@@ -108,7 +113,8 @@ def _vertices(vertices: Sequence) -> tuple[list, list, list]:
 def mpc_problem(vertices: Sequence, Q, R, umax, lyapunov: str = "parameter-dependent",
                 disturbance_weight: float | None = None,
                 output_constraints: Sequence | None = None, soft: bool = True,
-                slack_weight: float = 1e3, strict: float = 1e-4) -> MPCProblem:
+                slack_weight: float = 1e3, strict: float = 1e-4,
+                performance: Sequence | None = None) -> MPCProblem:
     """The :class:`MPCProblem` of :class:`~orftpc_cosim.control.online.RobustMPC`'s
     arguments (their meaning is documented there), every one checked.
 
@@ -120,7 +126,7 @@ def mpc_problem(vertices: Sequence, Q, R, umax, lyapunov: str = "parameter-depen
         State weight (positive semidefinite), input weight (positive definite).
     umax : float or array_like
         Input bound(s), > 0.
-    lyapunov, disturbance_weight, output_constraints, soft, slack_weight, strict
+    lyapunov, disturbance_weight, output_constraints, soft, slack_weight, strict, performance
         As :class:`~orftpc_cosim.control.online.RobustMPC`.
 
     Raises
@@ -158,10 +164,29 @@ def mpc_problem(vertices: Sequence, Q, R, umax, lyapunov: str = "parameter-depen
     if not slack_weight > 0:
         raise SettingError(f"slack_weight = {slack_weight} must be > 0")
     Su = np.diag(umax)
+    Cp, Dp = _performance(performance, len(A), nx, nu)
     # each output normalized by its limit, so that the LMIs' bound is 1 (as for the input)
     Cz = np.array(rows).reshape(len(rows), nx) / zmax[:, None] if rows else np.zeros((0, nx))
     return MPCProblem(A=tuple(A), B=tuple(b @ Su for b in B),
                       D=tuple(D) if disturbance_weight is not None else (),
                       Qh=_psd_sqrt(Q), Rh=_psd_sqrt(Su @ R @ Su), umax=umax,
                       mu_d=disturbance_weight, Cz=Cz, zmax=zmax, common=lyapunov == "common",
-                      strict=strict, soft=soft, slack_weight=slack_weight)
+                      strict=strict, soft=soft, slack_weight=slack_weight, Cp=Cp,
+                      Dp=tuple(d @ Su for d in Dp))
+
+
+def _performance(performance: Sequence | None, nv: int, nx: int, nu: int) -> tuple:
+    """``(C_p,r)``, ``(D_p,r)`` of ``performance``: one ``(C_p, D_p)`` per vertex or one for
+    all, each ``(np, nx)`` and ``(np, nu)``; empty without."""
+    if performance is None:
+        return (), ()
+    pairs = list(performance)
+    if len(pairs) == 1:
+        pairs = pairs * nv
+    if len(pairs) != nv:
+        raise DimensionError(f"performance has {len(pairs)} (C_p, D_p) pairs for {nv} "
+                             "vertices; expected one per vertex (or one for all)")
+    Cp = tuple(as_matrix(f"performance[{i}] C_p", c, None, nx) for i, (c, _) in enumerate(pairs))
+    Dp = tuple(as_matrix(f"performance[{i}] D_p", d, c.shape[0], nu)
+               for i, ((_, d), c) in enumerate(zip(pairs, Cp)))
+    return Cp, Dp

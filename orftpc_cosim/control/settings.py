@@ -32,6 +32,9 @@ class ORFTPCSettings:
     """``"descriptor"`` (eq. 9), ``"dynamic-fault"`` (4.4) or ``"true-state"`` (reference)."""
     preview: bool = False
     """Whether the road velocity ``w`` is known to the observer (4.3)."""
+    acc_weight: float = 0.0
+    """Weight of the body acceleration [per (m/s^2)^2] in the MPC's stage cost, beside ``Q``
+    and ``R`` (method.md 5.2): 0, none."""
     Q: float = 115.0
     """State weight ``Q = Q I`` in normalized units."""
     R: float = 15.0
@@ -156,6 +159,8 @@ class ORFTPCSettings:
              "a number > 0 [m] or absent")
         need("output_form", self.output_form in ("soft", "hard"), "'soft' or 'hard'")
         need("slack_weight", positive(self.slack_weight), f"a number in (0, {LARGEST:g}]")
+        need("acc_weight", _finite(self.acc_weight) and 0 <= self.acc_weight <= LARGEST,
+             f"a number in [0, {LARGEST:g}]")
         out += _output_problems(self.output_constraints)
         return out
 

@@ -116,6 +116,9 @@ class LPVModel:
         coordinates of this model.
     Sx, Su, Sw, Sy : ndarray
         Diagonal scalings of state, input, disturbance, output (identity when not normalized).
+    Cp, Dp : list of ndarray, optional
+        A performance output ``z_p = C_p,r x + D_p,r u`` per vertex, in its own units (the
+        quarter car's: the body acceleration ``x4'`` [m/s^2]); ``None`` without one.
     """
 
     A: list[np.ndarray]
@@ -128,6 +131,8 @@ class LPVModel:
     Su: np.ndarray = field(default=None)
     Sw: np.ndarray = field(default=None)
     Sy: np.ndarray = field(default=None)
+    Cp: list[np.ndarray] | None = None
+    Dp: list[np.ndarray] | None = None
 
     def __post_init__(self):
         if len(self.A) == 0:
@@ -144,6 +149,14 @@ class LPVModel:
         for name, size in (("Sx", nx), ("Su", nu), ("Sw", nw), ("Sy", self.C.shape[0])):
             if getattr(self, name) is None:
                 setattr(self, name, np.eye(size))
+        if (self.Cp is None) != (self.Dp is None) or \
+                (self.Cp is not None and not len(self.Cp) == len(self.Dp) == len(self.A)):
+            raise DimensionError("LPV model performance output needs Cp and Dp, one of each "
+                                 f"per vertex ({len(self.A)})")
+        if self.Cp is not None:
+            self.Cp = [as_matrix(f"Cp[{i}]", c, None, nx) for i, c in enumerate(self.Cp)]
+            self.Dp = [as_matrix(f"Dp[{i}]", d, c.shape[0], nu)
+                       for i, (c, d) in enumerate(zip(self.Cp, self.Dp))]
 
     @property
     def nx(self) -> int:
@@ -190,7 +203,9 @@ class LPVModel:
         return LPVModel(
             A=[Sxi @ a @ Sx for a in self.A], B=[Sxi @ b @ Su for b in self.B],
             D=[Sxi @ d @ Sw for d in self.D], C=np.linalg.inv(Sy) @ self.C @ Sx, Ts=self.Ts,
-            weights=ScaledWeights(self.weights, Sx), Sx=Sx, Su=Su, Sw=Sw, Sy=Sy)
+            weights=ScaledWeights(self.weights, Sx), Sx=Sx, Su=Su, Sw=Sw, Sy=Sy,
+            Cp=None if self.Cp is None else [c @ Sx for c in self.Cp],
+            Dp=None if self.Dp is None else [d @ Su for d in self.Dp])
 
 
 @dataclass(frozen=True)
@@ -250,7 +265,9 @@ def stroke_weights(beta: float, index: int = 2) -> Callable[[np.ndarray], np.nda
 
 def quarter_car_lpv(params: QuarterCarParameters, Ts: float, beta: float = 0.2,
                     C=None) -> LPVModel:
-    """Two-vertex discrete LPV model of the quarter car (method.md section 2), ZOH at ``Ts``.
+    """Two-vertex discrete LPV model of the quarter car (method.md section 2), ZOH at ``Ts``,
+    with the body acceleration ``x4' = A_4(a) x + B_4 u`` (the continuous model's row, at the
+    sample) as its performance output.
 
     Parameters
     ----------
@@ -268,14 +285,16 @@ def quarter_car_lpv(params: QuarterCarParameters, Ts: float, beta: float = 0.2,
     if not (Ts > 0 and beta > 0):
         raise SettingError(f"Ts = {Ts} and beta = {beta} must be > 0")
     C = np.array([[0, 0, 1, 0], [0, 0, 0, 1]], float) if C is None else C
-    A, B, D = [], [], []
+    A, B, D, Cp, Dp = [], [], [], [], []
     for a in (0.0, beta * beta):
         Ac, Bc, Dc = continuous_matrices(params, a)
         Ad, BDd = zoh(Ac, np.hstack([Bc, Dc]), Ts)
         A.append(Ad)
         B.append(BDd[:, :1])
         D.append(BDd[:, 1:])
-    return LPVModel(A=A, B=B, D=D, C=C, Ts=Ts, weights=stroke_weights(beta))
+        Cp.append(Ac[3:4])
+        Dp.append(Bc[3:4])
+    return LPVModel(A=A, B=B, D=D, C=C, Ts=Ts, weights=stroke_weights(beta), Cp=Cp, Dp=Dp)
 
 
 #: Default normalization of the quarter car (method.md 5.2).

@@ -25,6 +25,31 @@ def test_single_vertex_without_active_constraint_gives_the_lqr_gain():
         np.testing.assert_allclose(sol.F, -K, rtol=1e-3, atol=1e-5)
 
 
+@pytest.mark.parametrize("solver", ["clarabel", "ipm"])
+def test_a_performance_output_adds_its_square_to_the_cost_cross_term_included(solver):
+    """With a performance output ``z_p = C_p x + D_p u`` (a body acceleration couples state and
+    input), one vertex and umax large: the LMI optimum is the LQR of the stage cost ``x'Qx +
+    u'Ru + |C_p x + D_p u|^2``, whose Riccati equation has the cross term ``N = C_p' D_p``
+    (scipy's ``solve_discrete_are(..., s=N)``, derived independently); F = -K, gamma = x'Px."""
+    A = np.array([[1.0, 0.1], [-0.2, 0.95]])
+    B = np.array([[0.0], [0.1]])
+    Q, R = 0.5 * np.eye(2), np.array([[0.2]])
+    Cp, Dp = np.array([[0.3, -1.0]]), np.array([[0.8]])
+    P = solve_discrete_are(A, B, Q + Cp.T @ Cp, R + Dp.T @ Dp, s=Cp.T @ Dp)
+    K = np.linalg.solve(R + Dp.T @ Dp + B.T @ P @ B, B.T @ P @ A + Dp.T @ Cp)
+    x = np.array([0.3, -0.2])
+    for lyap in ("common", "parameter-dependent"):
+        sol = RobustMPC([(A, B)], Q, R, umax=1e4, lyapunov=lyap, strict=1e-6, solver=solver,
+                        performance=[(Cp, Dp)]).solve(x)
+        assert sol.status == "optimal" and sol.certified
+        assert sol.gamma == pytest.approx(x @ P @ x, rel=1e-4)
+        np.testing.assert_allclose(sol.F, -K, rtol=1e-3, atol=1e-5)
+    # without the cross term the gain is another one: the row is not a mere Q + C_p'C_p
+    P0 = solve_discrete_are(A, B, Q + Cp.T @ Cp, R + Dp.T @ Dp)
+    K0 = np.linalg.solve(R + Dp.T @ Dp + B.T @ P0 @ B, B.T @ P0 @ A)
+    assert np.max(np.abs(K0 - K)) > 0.1
+
+
 @pytest.mark.parametrize("size", [1e-3, 1.0, 30.0])
 def test_solution_is_exact_at_every_state_size(size):
     """The unit-state rescaling of RobustMPC.design is exact: with the input bound inactive the
