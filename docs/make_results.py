@@ -46,6 +46,9 @@ COMMANDS = {
     "tuning": [["orftpc-cosim", "campaign", "examples/tuning.toml", "--out", "{tmp}/tuning",
                 "--quiet", "--no-figures"],
                ["orftpc-cosim", "campaign-report", "{tmp}/tuning", "--pareto", "--no-figures"]],
+    "validation": [["orftpc-cosim", "campaign", "examples/validation.toml", "--out",
+                    "{tmp}/validation", "--quiet", "--no-figures"],
+                   ["orftpc-cosim", "campaign-report", "{tmp}/validation", "--held-out"]],
     # the FMPy example of docs/export.md, run as printed beside the export it steps
     "fmpy_example": [["orftpc-cosim", "export", "examples/paper.toml", "--variant",
                       "dynamic_fault_offline", "--out", "{tmp}/fmus"],

@@ -93,6 +93,11 @@ def _campaign(args: argparse.Namespace) -> int:
 
 
 def _campaign_report(args: argparse.Namespace) -> int:
+    if args.held_out:
+        from orftpc_cosim.app.pareto import held_out_report
+
+        print(held_out_report(Path(args.dir)))
+        return 0
     if args.pareto:
         from orftpc_cosim.app.pareto import pareto_report
 
@@ -201,6 +206,9 @@ def _main(argv: list[str] | None) -> int:
                    help="the Pareto front of a tuning campaign against passive (body acc RMS, "
                         "peak deflection, peak body acc) and the tuning better than passive "
                         "on all six Table 2 metrics (draws DIR/pareto.png)")
+    r.add_argument("--held-out", action="store_true",
+                   help="per variant and Table 2 metric, the share of points where it beats "
+                        "passive and its median change (a validation campaign)")
     r.set_defaults(func=_campaign_report, kept="nothing was changed")
     b = sub.add_parser("build-fmus", help="build the shipped plant FMUs",
                        description="Build QuarterCar.fmu (and LinearQuarterCar.fmu) into DIR.")

@@ -8,7 +8,9 @@ when no other row is at least as good on every objective (:data:`OBJECTIVES`: bo
 acceleration RMS, peak deflection, peak body acceleration) and better on one. The chosen
 tuning is the row better than passive on all six (every change below zero) with the largest
 body-acceleration RMS reduction; there may be none. ``pareto.png`` draws the points, the
-front and the choice.
+front and the choice. :func:`held_out_report` tells how tunings hold on points they were not
+tuned on: per variant and metric, the share of points where it beats passive and its median
+change.
 """
 
 from __future__ import annotations
@@ -146,6 +148,44 @@ def pareto_report(out: Path, draw: bool = True) -> str:
                                                                "passive on all six"))
     if draw:
         lines.append(f"figure: {_figure(ch, front, pick, Path(out))}")
+    return "\n".join(lines)
+
+
+def held_out_report(out: Path) -> str:
+    """Per variant of ``out/results.parquet`` and per Table 2 metric: the share of points where
+    it beats passive (its change below zero) and its median change against passive.
+
+    Parameters
+    ----------
+    out : Path
+        The campaign folder.
+
+    Raises
+    ------
+    ScenarioError
+        As :func:`changes`, and for a folder without ``results.parquet``.
+    """
+    path = Path(out) / "results.parquet"
+    if not path.is_file():
+        raise ScenarioError(f"folder {str(out)!r} holds no results.parquet; expected a "
+                            "campaign folder (orftpc-cosim campaign FILE --out DIR writes one)",
+                            "campaign-report --held-out")
+    df = pd.read_parquet(path)
+    ch = changes(df)
+    failed = df.loc[df["error"] != "", "key"].nunique() if "error" in df else 0
+    width = max(len(v) for v in ch["variant"]) + 2 if len(ch) else 10
+    lines = [f"{'variant':<{width}}{'points':>7}" + "".join(f"{TABLE2[m]:>16}" for m in TABLE2),
+             "-" * (width + 7 + 16 * len(TABLE2))]
+    for name, rows in ch.groupby("variant", sort=False):
+        cells = []
+        for m in TABLE2:
+            c = rows[f"change:{m}"].dropna()
+            cells.append(f"{100 * (c < 0).mean():4.0f}% {100 * c.median():+6.0f}%"
+                         if len(c) else "")
+        lines.append(f"{name:<{width}}{len(rows):>7}" + "".join(f"{c:>16}" for c in cells))
+    lines.append("each metric: the share of points where the variant beats passive at the same "
+                 "point, and its median change against passive"
+                 + (f"; {failed} point(s) failed and are left out" if failed else ""))
     return "\n".join(lines)
 
 

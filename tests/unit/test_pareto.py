@@ -95,3 +95,36 @@ def test_the_report_says_how_many_points_failed(tmp_path):
     assert text.startswith("Pareto front of 1 of 1 rows") and "1 point(s) failed" in text
     assert "chosen (better than passive on all six, the largest RMS reduction): a at " \
            "controller.Q = 1.0: body acc max -10%  body acc RMS -50%" in text
+
+
+def test_the_held_out_report_counts_the_points_that_beat_passive_and_their_median(tmp_path):
+    """Three points, one variant: body acc RMS changes -50%, -40%, +10% (two of three beat
+    passive, median -40%); peak deflection +20%, -10%, -2% (two of three, median -2%); a
+    failed point is left out and said."""
+    from orftpc_cosim.app.pareto import held_out_report
+
+    df = campaign({
+        "1": {"passive": PASSIVE, "a": (1.8, 0.5, 0.06, 0.01, 0.009, 0.003)},
+        "2": {"passive": PASSIVE, "a": (1.9, 0.6, 0.045, 0.03, 0.011, 0.005)},
+        "3": {"passive": PASSIVE, "a": (2.2, 1.1, 0.049, 0.019, 0.0099, 0.0039)},
+        "4": {"passive": PASSIVE, "a": PASSIVE},
+    })
+    df.loc[df["key"] == "4", "error"] = "failed: boom"
+    df.to_parquet(tmp_path / "results.parquet")
+    text = held_out_report(tmp_path)
+    row = next(line for line in text.splitlines() if line.startswith("a "))
+    cells = row.split()[1:]
+    assert cells[0] == "3"  # points that ran
+    pairs = list(zip(cells[1::2], cells[2::2]))
+    assert pairs[0] == ("67%", "-5%")     # body acc max: -10%, -5%, +10%
+    assert pairs[1] == ("67%", "-40%")    # body acc RMS
+    assert pairs[2] == ("67%", "-2%")     # deflection max: +20%, -10%, -2%
+    assert pairs[3] == ("67%", "-5%")     # deflection RMS: -50%, +50%, -5%
+    assert "1 point(s) failed" in text
+
+
+def test_the_held_out_report_names_a_folder_without_results(tmp_path):
+    from orftpc_cosim.app.pareto import held_out_report
+
+    with pytest.raises(ScenarioError, match="holds no results.parquet"):
+        held_out_report(tmp_path)
