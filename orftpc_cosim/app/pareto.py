@@ -24,6 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from orftpc_cosim.app.report import read_results  # noqa: E402
 from orftpc_cosim.errors import ScenarioError  # noqa: E402
 
 #: Table 2's metrics (method.md 6): result column -> the words of a table.
@@ -126,12 +127,7 @@ def pareto_report(out: Path, draw: bool = True) -> str:
     ScenarioError
         As :func:`changes`, and for a folder without ``results.parquet``.
     """
-    path = Path(out) / "results.parquet"
-    if not path.is_file():
-        raise ScenarioError(f"folder {str(out)!r} holds no results.parquet; expected a "
-                            "campaign folder (orftpc-cosim campaign FILE --out DIR writes one)",
-                            "campaign-report --pareto")
-    df = pd.read_parquet(path)
+    df = read_results(out, "campaign-report --pareto")
     ch = changes(df)
     failed = df.loc[df["error"] != "", "key"].nunique() if "error" in df else 0
     axes = [c for c in ch.columns if c.startswith("axis:")]
@@ -165,12 +161,7 @@ def held_out_report(out: Path) -> str:
     ScenarioError
         As :func:`changes`, and for a folder without ``results.parquet``.
     """
-    path = Path(out) / "results.parquet"
-    if not path.is_file():
-        raise ScenarioError(f"folder {str(out)!r} holds no results.parquet; expected a "
-                            "campaign folder (orftpc-cosim campaign FILE --out DIR writes one)",
-                            "campaign-report --held-out")
-    df = pd.read_parquet(path)
+    df = read_results(out, "campaign-report --held-out")
     ch = changes(df)
     failed = df.loc[df["error"] != "", "key"].nunique() if "error" in df else 0
     width = max(len(v) for v in ch["variant"]) + 2 if len(ch) else 10

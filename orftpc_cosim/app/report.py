@@ -149,6 +149,29 @@ def figures(df: pd.DataFrame, out: Path) -> list[Path]:
     return paths
 
 
+def read_results(out: Path, command: str) -> pd.DataFrame:
+    """The table ``out/results.parquet`` of a campaign folder.
+
+    Parameters
+    ----------
+    out : Path
+        The campaign folder.
+    command : str
+        The command that reads it, for the error.
+
+    Raises
+    ------
+    ScenarioError
+        When the folder holds no ``results.parquet``.
+    """
+    path = Path(out) / "results.parquet"
+    if not path.is_file():
+        raise ScenarioError(f"folder {str(out)!r} holds no results.parquet; expected a "
+                            "campaign folder (orftpc-cosim campaign FILE --out DIR writes one)",
+                            command)
+    return pd.read_parquet(path)
+
+
 def campaign_report(out: Path, draw: bool = True) -> str:
     """The summary of ``out/results.parquet`` (and its figures, into ``out``).
 
@@ -164,12 +187,7 @@ def campaign_report(out: Path, draw: bool = True) -> str:
     ScenarioError
         When the folder has no ``results.parquet``, or no passive variant.
     """
-    path = Path(out) / "results.parquet"
-    if not path.is_file():
-        raise ScenarioError(f"folder {str(out)!r} holds no results.parquet; expected a "
-                            "campaign folder (orftpc-cosim campaign FILE --out DIR writes one)",
-                            "campaign-report")
-    df = pd.read_parquet(path)
+    df = read_results(out, "campaign-report")
     text = summary(df)
     if draw:
         figs = figures(df, Path(out))
