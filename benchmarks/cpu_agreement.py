@@ -26,7 +26,8 @@ METRICS = ("body_acc_max", "body_acc_rms", "susp_defl_max", "susp_defl_rms", "ti
            "tire_defl_rms", "u_max", "u_rms")
 #: The observer design's figures (variants with an observer).
 DESIGN = ("observer_gamma", "observer_margin")
-WALL_CLOCK = ("wall_time_s", "solve_time_median_ms", "solve_time_p95_ms")
+WALL_CLOCK = ("wall_time_s", "solve_time_median_ms", "solve_time_p95_ms",
+    "solve_time_p99_ms", "solve_time_max_ms")
 
 
 def run(scenario: Path, kernel: str, out: Path) -> dict:

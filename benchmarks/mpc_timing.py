@@ -48,7 +48,7 @@ def scenario(*names):
 def reference_gammas(verts, Q, R, lyap, xs) -> np.ndarray:
     """gamma of each sample by the interior-point method, cold, to a 1e-10 relative gap."""
     mpc = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap)
-    c = mpc.programs[0].compiled
+    c = mpc.program.compiled
     ipm = InteriorPoint(c.c, c.dims.nonneg, c.dims.psd, gap_rel=1e-10, dual_tol=1e-5,
                         max_iter=150, max_cond=1e10)
     out = []

@@ -40,6 +40,7 @@ FIGURES = {"paper": ("passive_vs_active.png",)}
 #: folder; ``orftpc-cosim`` and ``python`` run in this interpreter).
 COMMANDS = {
     "stroke_bound": [["python", "examples/stroke_bound.py", "examples/paper.toml"]],
+    "soft_penalty": [["python", "examples/soft_penalty.py", "examples/paper_stroke.toml"]],
     "robustness": [["orftpc-cosim", "campaign", "examples/robustness.toml", "--out",
                     "{tmp}/robustness", "--quiet", "--no-figures"],
                    ["orftpc-cosim", "campaign-report", "{tmp}/robustness", "--no-figures"]],

@@ -48,7 +48,8 @@ def _report(args: argparse.Namespace, scn, res, out: Path) -> None:
     for name, m in res.metrics.items():
         if "mpc_status_counts" in m:
             print(f"{name}: MPC {m['mpc_status_counts']}, solve time median "
-                  f"{m['solve_time_median_ms']:.3g} ms, p95 {m['solve_time_p95_ms']:.3g} ms")
+                  f"{m['solve_time_median_ms']:.3g} ms, p95 {m['solve_time_p95_ms']:.3g} ms, "
+                  f"p99 {m['solve_time_p99_ms']:.3g} ms, max {m['solve_time_max_ms']:.3g} ms")
     if not args.no_figures:
         umax = max(v.settings.umax for v in scn.variants)
         figs = plot_all(res.traces, out, umax, scn.zmax, metric_columns(scn),

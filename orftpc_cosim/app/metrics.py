@@ -94,10 +94,10 @@ def table2(metrics: dict[str, dict], reference: str = "passive") -> str:
 def controller_metrics(diagnostics: Sequence[Diagnostics], paths: bool,
                        slack: bool) -> dict[str, object]:
     """What a run reports of its ORFTPC controller, from every sample's diagnostics: the
-    count of each MPC status, the samples the MPC's clipping changed, the median and 95th
-    percentile of the solve time [ms]; with ``paths`` the count of each solve that gave a
-    gain, with ``slack`` the samples whose certified output bound lies beyond its limit and
-    the largest excess.
+    count of each MPC status, the samples the MPC's clipping changed, the median, the 95th
+    and 99th percentiles and the largest solve time [ms]; with ``paths`` the count of each
+    solve that gave a gain, with ``slack`` the samples whose certified output bound lies
+    beyond its limit and the largest excess.
 
     Parameters
     ----------
@@ -112,7 +112,9 @@ def controller_metrics(diagnostics: Sequence[Diagnostics], paths: bool,
         "mpc_status_counts": {s: statuses[s] for s in STATUS_CODES},
         "mpc_clipped": sum(d.clipped for d in diagnostics),
         "solve_time_median_ms": float(np.median(times) * 1e3),
-        "solve_time_p95_ms": float(np.percentile(times, 95) * 1e3)}
+        "solve_time_p95_ms": float(np.percentile(times, 95) * 1e3),
+        "solve_time_p99_ms": float(np.percentile(times, 99) * 1e3),
+        "solve_time_max_ms": float(np.max(times) * 1e3)}
     if paths:
         solved = Counter(d.path for d in diagnostics)
         out["mpc_solver_paths"] = {p: solved[p] for p in SOLVE_PATHS}

@@ -71,8 +71,9 @@ class OfflineRobustMPC:
         As for :class:`~orftpc_cosim.control.online.RobustMPC`.
     output_constraints, soft, slack_weight
         Output (stroke) constraints, as for :class:`~orftpc_cosim.control.online.RobustMPC`:
-        every level's certified ellipsoid keeps them (the soft form relaxes a level only
-        where the hard one has no certified solution).
+        every level's certified ellipsoid keeps them (the soft form's exact penalty relaxes a
+        level only where the hard one has no solution, :class:`~orftpc_cosim.control.online.
+        RobustMPC`).
     strict : float
         Tightening of the LMIs (``RobustMPC``'s ``strict``); a level whose certificate check
         fails is designed again with 10 and then 100 times more.
@@ -106,7 +107,7 @@ class OfflineRobustMPC:
                  disturbance_weight: float | None = None, interpolate: bool = True,
                  strict: float = 1e-4, solver_options: dict | None = None,
                  output_constraints: Sequence | None = None, soft: bool = True,
-                 slack_weight: float = 1e3, performance: Sequence | None = None):
+                 slack_weight: float = 1e6, performance: Sequence | None = None):
         from orftpc_cosim.control.online import RobustMPC  # design time only: cvxpy
 
         t0 = time.perf_counter()

@@ -129,14 +129,20 @@ class RobustMPC:
         Constrained outputs ``z_j = row_j x`` (``row`` of length ``nx``, in the coordinates of
         the vertices) with ``|z_j| <= limit_j`` (:mod:`~orftpc_cosim.control.lmi`).
     soft : bool
-        Soft output bounds (default): where the hard problem has no certified solution, a
-        second problem with ``(Z_o)_jj <= z_max,j^2 + sigma_j``, ``sigma >= 0`` and
-        ``slack_weight * sum(sigma)`` added to the objective gives a certified gain with a
-        relaxed bound (recorded as :attr:`MPCSolution.slack`), so the slack is zero whenever
-        the hard problem is feasible. ``False``: such a solve fails (the last gain is kept).
+        Soft output bounds (default), one solve per sample: the bounds relaxed to
+        ``(Z_o)_jj <= z_max,j^2 + sigma_j``, ``sigma >= 0``, with the exact penalty
+        ``slack_weight * sum(sigma)`` in the objective (method.md 7.4). Where the hard
+        problem is feasible and ``slack_weight`` exceeds the multiplier of its output
+        bounds, its solution is the hard optimum (``sigma = 0``); elsewhere it is the
+        relaxation where one more unit of slack would lower ``gamma`` by less than
+        ``slack_weight`` (recorded as :attr:`MPCSolution.slack`). The least relaxation
+        itself is no solution: ``gamma`` grows without bound towards it. ``False``: the hard
+        problem, whose failure keeps the last gain.
     slack_weight : float
-        Weight of the slack in the soft problem (in the units of the scaled problem, the
-        outputs normalized by their limits).
+        The penalty ``rho`` of the slack (the outputs normalized by their limits; the same for
+        the scaled and the unscaled problem). The default, 1e6, is above the multiplier of
+        every hard-feasible sample measured (1e5 is not, at the states of
+        tests/unit/test_output_constraints.py).
     performance : sequence of (C_p, D_p), optional
         A performance output ``z_p = C_p x + D_p u`` per vertex (or one for all), whose
         ``|z_p|^2`` the stage cost adds (:mod:`~orftpc_cosim.control.lmi`).
@@ -155,7 +161,7 @@ class RobustMPC:
                  disturbance_weight: float | None = None, min_norm: float = 1e-3,
                  fast: bool = True, strict: float = 1e-4, solver_options: dict | None = None,
                  output_constraints: Sequence | None = None, soft: bool = True,
-                 slack_weight: float = 1e3, solver: str = "clarabel",
+                 slack_weight: float = 1e6, solver: str = "clarabel",
                  ipm_options: dict | None = None, performance: Sequence | None = None):
         self._arguments = dict(vertices=vertices, Q=Q, R=R, umax=umax, lyapunov=lyapunov,
                                disturbance_weight=disturbance_weight, min_norm=min_norm,
@@ -173,11 +179,9 @@ class RobustMPC:
         self.nx, self.nu, self.umax, self.lyapunov = p.nx, p.nu, p.umax, lyapunov
         self.min_norm, self.fast, self.strict, self.solver = min_norm, fast, strict, solver
         self.chain = CHAINS[solver]
-        self._programs: tuple | None = None
-        #: The online solvers of the hard and the soft program (``None`` without one), by
-        #: name; empty without ``fast``.
-        self.solvers = tuple(prog.solvers if prog is not None else None
-                             for prog in self.programs)
+        self._program: LMIProgram | None = None
+        #: The online solvers of the program, by name; empty without ``fast``.
+        self.solvers = self.program.solvers
         self.F = np.zeros((p.nu, p.nx))
         self.gamma = float("nan")
         self.counts = dict.fromkeys(STATUS_CODES, 0)
@@ -188,28 +192,27 @@ class RobustMPC:
         self.clipped = 0
 
     @property
-    def programs(self) -> tuple[LMIProgram, LMIProgram | None]:
-        """The hard and the soft program in cvxpy (:class:`~orftpc_cosim.control.program.
-        LMIProgram`; ``None`` for the soft one without soft outputs): built with the MPC, and
-        after loading only when :meth:`design` or ``fast=False`` needs them."""
-        if self._programs is None:
+    def program(self) -> LMIProgram:
+        """The program in cvxpy (:class:`~orftpc_cosim.control.program.LMIProgram`; the soft
+        form with soft outputs, else the hard one): built with the MPC, and after loading
+        only when :meth:`design` or ``fast=False`` needs it."""
+        if self._program is None:
             from orftpc_cosim.control.program import LMIProgram  # design time: cvxpy
 
             a, p = self._arguments, self.p
-            build = dict(fast=self.fast, solver=self.solver, ipm_options=a["ipm_options"],
-                         solver_options=a["solver_options"])
-            self._programs = (LMIProgram(p, soft=False, **build),
-                              LMIProgram(p, soft=True, **build) if p.nz and a["soft"] else None)
-        return self._programs
+            self._program = LMIProgram(p, soft=bool(p.nz and a["soft"]), fast=self.fast,
+                                       solver=self.solver, ipm_options=a["ipm_options"],
+                                       solver_options=a["solver_options"])
+        return self._program
 
     def __getstate__(self) -> dict:
         """Pickled as its arguments, its online solvers (their compiled data, numpy only) and
         its state between samples (the last certified gain, its bound, the counts, the
         warm start): it loads and solves without cvxpy."""
-        return {k: v for k, v in self.__dict__.items() if k != "_programs"}
+        return {k: v for k, v in self.__dict__.items() if k != "_program"}
 
     def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state, _programs=None)
+        self.__dict__.update(state, _program=None)
 
     @property
     def normalized_vertices(self) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -259,13 +262,7 @@ class RobustMPC:
         if sc == 0:
             raise InfeasibleLMIError("robust MPC LMI: the state is zero, where the problem is "
                                      "degenerate (method.md 5.2)")
-        hard, soft = self.programs
-        try:
-            return hard.design(xn, sc, inside, self.strict if strict is None else strict)
-        except InfeasibleLMIError:
-            if soft is None:
-                raise
-            return soft.design(xn, sc, inside, self.strict if strict is None else strict)
+        return self.program.design(xn, sc, inside, self.strict if strict is None else strict)
 
     def _certified_gain(self, c: Candidate, d: np.ndarray, sc: float) -> np.ndarray | None:
         """``Y X^-1`` of a candidate that passes the certificate check, else ``None``."""
@@ -304,20 +301,17 @@ class RobustMPC:
         if sc >= self.min_norm:
             bounds = output_bounds(self.p, sc, self.strict)
             values = np.r_[xn / sc, sc, 1.0 / sc, bounds]
-            for k, solvers in enumerate(self.solvers):  # soft bounds only where hard ones fail
-                if solvers is None:
-                    break
-                c = solve_chain(solvers, self.chain, values) if self.fast else \
-                    self.programs[k].solve_naive(xn / sc, sc, bounds)
-                solver_time, iters = solver_time + c.solver_time, iters + c.iterations
-                Fn = self._certified_gain(c, xn / sc, sc)
-                if Fn is not None:
-                    certified, path = True, c.path
-                    self.F = np.diag(self.umax) @ Fn
-                    self.gamma = c.gamma * sc**2
-                    status = "optimal" if c.outcome == "solved" else "inaccurate"
-                    excess = output_slack(self.p, c, sc)
-                    break
+            c = solve_chain(self.solvers, self.chain, values) if self.fast else \
+                self.program.solve_naive(xn / sc, sc, bounds)
+            solver_time, iters = c.solver_time, c.iterations
+            Fn = self._certified_gain(c, xn / sc, sc)
+            if Fn is not None:
+                certified, path = True, c.path
+                self.F = np.diag(self.umax) @ Fn
+                self.gamma = c.gamma * sc**2
+                status = "optimal" if c.outcome == "solved" else "inaccurate"
+                excess = output_slack(self.p, c, sc)
+            else:
                 status = c.outcome if c.outcome in ("infeasible", "stall") else "uncertified"
         self.counts[status] += 1
         if path:

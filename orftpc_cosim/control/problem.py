@@ -44,9 +44,9 @@ class MPCProblem:
     strict : float
         Tightening: every LMI ``>= strict I``, the bounds ``(1 - strict)`` of theirs.
     soft : bool
-        Soft output bounds where the hard ones fail.
+        Soft output bounds: relaxed by a slack with an exact penalty.
     slack_weight : float
-        Weight of the soft bounds' slack.
+        The penalty of the soft bounds' slack.
     Cp, Dp : tuple of ndarray
         Performance output per vertex, ``z_p = C_p,r x + D_p,r diag(umax) u``, whose
         ``|z_p|^2`` the cost adds (empty without one).
@@ -113,7 +113,7 @@ def _vertices(vertices: Sequence) -> tuple[list, list, list]:
 def mpc_problem(vertices: Sequence, Q, R, umax, lyapunov: str = "parameter-dependent",
                 disturbance_weight: float | None = None,
                 output_constraints: Sequence | None = None, soft: bool = True,
-                slack_weight: float = 1e3, strict: float = 1e-4,
+                slack_weight: float = 1e6, strict: float = 1e-4,
                 performance: Sequence | None = None) -> MPCProblem:
     """The :class:`MPCProblem` of :class:`~orftpc_cosim.control.online.RobustMPC`'s
     arguments (their meaning is documented there), every one checked.

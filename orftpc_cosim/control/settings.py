@@ -85,10 +85,13 @@ class ORFTPCSettings:
     """Other constrained outputs, for other plants: tables ``{ row = [c1, c2, c3, c4],
     limit = z_max }`` (``|row . x| <= z_max``, SI units) or ``{ state = "x3", limit = ... }``."""
     output_form: str = "soft"
-    """``"soft"``: where the output limits cannot be certified the MPC relaxes them as little
-    as it can (the slack is recorded); ``"hard"``: such a sample keeps the last gain."""
-    slack_weight: float = 1e3
-    """Weight of the slack of the soft output limits."""
+    """``"soft"``: one solve per sample with the limits relaxed by a slack under an exact
+    penalty: zero where the limits can be certified, else where one more unit of relaxation
+    would lower the cost bound by less than ``slack_weight`` (the slack is recorded);
+    ``"hard"``: where the limits cannot be certified the sample keeps the last gain."""
+    slack_weight: float = 1e6
+    """The penalty of the soft limits' slack (method.md 7.4): above the limits' multiplier,
+    the soft form's solution is the hard one wherever that is feasible."""
 
     def output_rows(self) -> list[tuple[list[float], float]]:
         """Every output constraint as ``(row, limit)`` in SI units: the stroke limit first."""

@@ -55,7 +55,8 @@ key = "plant.parameters.ms"
 range = { start = 900.0, stop = 1100.0, num = 3 }
 """
 
-WALL = ("wall_time_s", "solve_time_median_ms", "solve_time_p95_ms")  # wall clock
+WALL = ("wall_time_s", "solve_time_median_ms", "solve_time_p95_ms",
+    "solve_time_p99_ms", "solve_time_max_ms")  # wall clock
 
 
 def write(tmp: Path, stop: float = 1.0, campaign: str = CAMPAIGN) -> Path:

@@ -10,7 +10,8 @@ from orftpc_cosim.app.cli import main
 
 REFERENCE = Path(__file__).parent / "reference" / "paper_metrics.json"
 #: Wall-clock figures: they differ from run to run, the regression leaves them out.
-WALL_CLOCK = ("wall_time_s", "solve_time_median_ms", "solve_time_p95_ms")
+WALL_CLOCK = ("wall_time_s", "solve_time_median_ms", "solve_time_p95_ms",
+    "solve_time_p99_ms", "solve_time_max_ms")
 
 
 @pytest.fixture(scope="module")

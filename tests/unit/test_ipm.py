@@ -196,7 +196,7 @@ def test_the_mpc_with_the_ipm_matches_it_run_to_a_tiny_gap(lyapunov):
     verts = quarter_car_vertices()
     Q, R = 115.0 * np.eye(4), np.array([[15.0]])
     mpc = RobustMPC(verts, Q, R, 1.0, lyapunov=lyapunov, solver="ipm")
-    c = mpc.programs[0].compiled
+    c = mpc.program.compiled
     tight = InteriorPoint(c.c, c.dims.nonneg, c.dims.psd, gap_rel=1e-10, dual_tol=1e-5,
                           max_iter=150, max_cond=1e10)
     for x in trajectory(verts):

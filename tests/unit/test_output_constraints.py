@@ -87,6 +87,89 @@ def test_where_the_limit_cannot_hold_the_hard_form_fails_and_the_soft_form_relax
     assert soft.certified and soft.slack > 0.005
 
 
+def _hard_multiplier(x, limit, lyapunov):
+    """The multiplier of the hard program's output bound at ``x``: ``-d gamma / d zbound`` of
+    the scaled problem, read from Clarabel's dual (cvxpy) of ``diag(Z_o) <= zbound``."""
+    import cvxpy as cp
+
+    from orftpc_cosim.control.lmi import output_bounds
+
+    m = mpc(limit, lyapunov)
+    prog, sc = m.program, float(np.linalg.norm(x))
+    prog.set_values(x / sc, sc, m.p.strict, output_bounds(m.p, sc, m.p.strict))
+    prog.problem.solve(solver=cp.CLARABEL)
+    bound = prog.problem.constraints[1]  # gamma >= 0, then diag(Z_o) <= zbound (nu = 1)
+    assert prog.Zo.var.id in {v.id for v in bound.variables()}
+    return float(np.max(bound.dual_value)), prog.g.value * sc**2
+
+
+@pytest.mark.parametrize("lyapunov", ["common", "parameter-dependent"])
+def test_one_soft_solve_is_the_hard_optimum_where_the_penalty_exceeds_the_multiplier(lyapunov):
+    """The exact penalty (method.md 7.4): the soft form solves one program, and where the hard
+    problem is feasible and slack_weight exceeds the multiplier of its output bound (read from
+    Clarabel's dual of the hard program) its solution is the hard optimum (the hard program's
+    by the same solver, and Clarabel's to the ipm's gap); a penalty below
+    the multiplier relaxes the limit although it can be kept (the issue's 7.8 mm at 1e3)."""
+    x = np.array([-0.01, 0.4, -0.015, 0.15]) / SX
+    lam, gamma = _hard_multiplier(x, 0.025, lyapunov)
+    assert 1e3 < lam < 1e6
+    soft = mpc(0.025, lyapunov, soft=True, solver="ipm")
+    assert soft.program.sigma is not None and soft.p.slack_weight > lam
+    sol = soft.solve(x)
+    assert sol.certified and sol.slack == 0.0 and sol.path == "ipm-cold"
+    hard = mpc(0.025, lyapunov, solver="ipm").solve(x)
+    assert sol.gamma == pytest.approx(hard.gamma, rel=1e-5)
+    assert sol.gamma == pytest.approx(gamma, rel=1e-3)  # the ipm stops at its own gap
+    np.testing.assert_allclose(sol.F, hard.F, rtol=1e-3, atol=1e-6)
+    below = mpc(0.025, lyapunov, soft=True, solver="ipm", slack_weight=lam / 10).solve(x)
+    assert below.certified and below.slack > 1e-3 and below.gamma < sol.gamma
+
+
+def test_the_soft_slack_falls_to_the_least_relaxation_as_gamma_grows_without_bound():
+    """Where the limit cannot be kept (the offline design's outermost state, 0.04 m): the
+    least relaxation, computed independently (min sum sigma, gamma free, Clarabel), is 25 mm;
+    the one-solve soft form's relaxation lies above it and falls towards it as the penalty
+    grows, while gamma grows faster than the relaxation falls: the least relaxation has no
+    finite cost bound, so no penalty reaches it, and a lexicographic form has no solution."""
+    import cvxpy as cp
+
+    from orftpc_cosim.control.lmi import output_bounds
+
+    x = np.array([-0.025, 0.94, -0.052, 0.2]) / SX
+    m = mpc(0.04, "parameter-dependent", soft=True)
+    prog, sc = m.program, float(np.linalg.norm(x))
+    bound = output_bounds(m.p, sc, m.p.strict)
+    prog.set_values(x / sc, sc, m.p.strict, bound)
+    cp.Problem(cp.Minimize(cp.sum(prog.sigma)), prog.problem.constraints).solve(
+        solver=cp.CLARABEL)
+    least = (np.sqrt(bound[0] + prog.sigma.value[0]) * sc - 1) * 0.04
+    assert 0.02 < least < 0.03
+    sols = [mpc(0.04, "parameter-dependent", soft=True, solver="ipm",
+                slack_weight=w).solve(x) for w in (1e3, 1e5, 1e6, 1e7)]
+    assert all(s.certified for s in sols)
+    slacks, gammas = np.array([s.slack for s in sols]), np.array([s.gamma for s in sols])
+    assert np.all(slacks > least - 1e-4) and np.all(np.diff(slacks) < 0)
+    assert np.all(np.diff(gammas) > 0)
+    assert slacks[-1] - least < 0.1 * least < slacks[0] - least
+    # the last decade of penalty buys 10% of the relaxation for 2.6 times the cost bound
+    assert gammas[-1] / gammas[-2] > 2 and (slacks[-2] - slacks[-1]) < 0.15 * slacks[-2]
+
+
+def test_the_soft_form_is_one_solve_per_sample():
+    """Where the hard limit cannot hold, a soft sample's iterations are those of one solve of
+    the soft program from a cold start: no hard solve before it, no fallback after it."""
+    x = np.array([0.0, -1.0, 0.03, 1.0]) / SX
+    m = mpc(0.01, soft=True, solver="ipm")
+    sol = m.solve(x)
+    sc = float(np.linalg.norm(x))
+    from orftpc_cosim.control.lmi import output_bounds
+
+    values = np.r_[x / sc, sc, 1.0 / sc, output_bounds(m.p, sc, m.strict)]
+    alone = mpc(0.01, soft=True, solver="ipm").solvers["ipm"].solve(values, warm=False)
+    assert sol.certified and sol.path == "ipm-cold"
+    assert sol.iterations == alone.iterations and sol.slack > 0.005
+
+
 def test_an_infeasible_hard_limit_is_a_named_error_at_design_time():
     x1 = np.array([-0.025, 0.94, -0.052, 0.2]) / SX
     with pytest.raises(InfeasibleLMIError, match="level 1"):
