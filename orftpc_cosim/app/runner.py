@@ -64,7 +64,8 @@ def build_controller(scn: Scenario, v: Variant):
     s = v.settings
     return ORFTPCController("controller", design_controller(model, s), preview=s.preview,
                             constrained=bool(s.output_rows()),
-                            solver_path=s.mpc == "online" and s.solver == "ipm")
+                            solver_path=s.mpc == "hybrid"
+                            or (s.mpc == "online" and s.solver == "ipm"))
 
 
 def _plant(scn: Scenario, base: Path):

@@ -83,8 +83,8 @@ class ORFTPCController(PythonSlave):
     Inputs ``y_f[1..ny]`` (``x[1..nx]`` without an observer), ``w`` with preview. Outputs
     ``u`` and the diagnostics ``mpc_status`` (:data:`~orftpc_cosim.control.solution.
     STATUS_CODES`), ``gamma`` (0 until the first certified solve), ``rho[r]``, ``xhat[i]``,
-    ``fhat[j]``, with output constraints ``output_slack`` [m], and with the ipm solver
-    ``mpc_solver`` (the solve that gave the sample's gain, :data:`~orftpc_cosim.control.
+    ``fhat[j]``, with output constraints ``output_slack`` [m], and with the ipm solver or the
+    hybrid MPC ``mpc_solver`` (the solve that gave the sample's gain, :data:`~orftpc_cosim.control.
     solution.SOLVE_PATHS`; 0 for none). Every sample's
     :class:`~orftpc_cosim.control.orftpc.Diagnostics` goes to :attr:`diagnostics` (the
     run's metrics read them; solve times never reach the trace).

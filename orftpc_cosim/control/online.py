@@ -190,6 +190,9 @@ class RobustMPC:
         self.paths = dict.fromkeys(SOLVE_PATHS, 0)
         #: Samples whose ``u`` the final clipping changed.
         self.clipped = 0
+        #: The certified candidate of the last new gain (the scaled problem's) and its
+        #: state's norm: what the hybrid MPC's library keeps (``None`` before one).
+        self.candidate: tuple[Candidate, float] | None = None
 
     @property
     def program(self) -> LMIProgram:
@@ -311,6 +314,7 @@ class RobustMPC:
                 self.gamma = c.gamma * sc**2
                 status = "optimal" if c.outcome == "solved" else "inaccurate"
                 excess = output_slack(self.p, c, sc)
+                self.candidate = (c, sc)
             else:
                 status = c.outcome if c.outcome in ("infeasible", "stall") else "uncertified"
         self.counts[status] += 1

@@ -72,8 +72,8 @@ class Diagnostics:
         How far the certified output bound of the sample's gain lies beyond its limit
         [output units]; 0 when it holds or without output constraints.
     path : str
-        The solve that gave a new gain (``"ipm"``, ``"ipm-cold"``, ``"clarabel"``; empty
-        without one).
+        The solve that gave a new gain (``"ipm"``, ``"ipm-cold"``, ``"clarabel"``,
+        ``"reduced"``; empty without one).
     clipped : bool
         Whether the MPC's clipping to ``umax`` changed ``u``.
     solve_time : float
@@ -184,10 +184,11 @@ def design_controller(model: LPVModel, settings: ORFTPCSettings) -> ORFTPC:
 
     Normalizes the model (``Sx`` of the settings, ``Su = umax``, ``Sy_j = max_i |C_ji| Sx_i``),
     designs the observer gains (method.md 4.4 or eq. 9, :func:`~orftpc_cosim.estimation.
-    design.design_observer`) and the MPC: online (5.2, the program compiled once) or the
-    offline levels (5.3); output rows in SI act on ``x = Sx x_n``, so the model's row is
-    ``c Sx``; with ``acc_weight`` the model's performance output (the body acceleration) joins
-    the stage cost, ``acc_weight |C_p Sx x_n + D_p Su u_n|^2``.
+    design.design_observer`) and the MPC: online (5.2, the program compiled once), the
+    offline levels (5.3) or the hybrid MPC's library at the offline levels' states (5.4);
+    output rows in SI act on ``x = Sx x_n``, so the model's row is ``c Sx``; with
+    ``acc_weight`` the model's performance output (the body acceleration) joins the stage cost,
+    ``acc_weight |C_p Sx x_n + D_p Su u_n|^2``.
 
     Parameters
     ----------
@@ -244,4 +245,10 @@ def design_controller(model: LPVModel, settings: ORFTPCSettings) -> ORFTPC:
     else:
         mpc = RobustMPC(*args, lyapunov=s.lyapunov, disturbance_weight=s.disturbance_weight,
                         fast=s.fast, solver=s.solver, performance=perf, **extra)
+        if s.mpc == "hybrid":
+            from orftpc_cosim.control.hybrid import HybridMPC  # numba: its reduced solver
+
+            x1 = np.linalg.solve(n.Sx, np.asarray(s.offline_state, float))
+            mpc = HybridMPC(mpc, geometric_states(x1, s.offline_levels, s.offline_ratio),
+                            period=s.hybrid_period, ratio=s.hybrid_ratio, size=s.hybrid_size)
     return ORFTPC(n, observer, mpc, s, record)

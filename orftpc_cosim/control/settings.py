@@ -19,7 +19,7 @@ if TYPE_CHECKING:
 
 OBSERVERS = ("descriptor", "dynamic-fault", "true-state")
 STATES = ("x1", "x2", "x3", "x4")
-MPC_MODES = ("online", "offline")
+MPC_MODES = ("online", "offline", "hybrid")
 #: The largest weight a setting takes: beyond it the normalized LMIs cannot be posed.
 LARGEST = 1e12
 
@@ -70,14 +70,24 @@ class ORFTPCSettings:
     exported controller compiles the ipm once per machine
     (:func:`orftpc_cosim.app.exported.forwarding.stable_sources`)."""
     mpc: str = "online"
-    """``"online"`` (method.md 5.2, one LMI solve per sample) or ``"offline"`` (5.3, Wan &
-    Kothare's nested ellipsoids: the real-time mode)."""
+    """``"online"`` (method.md 5.2, one LMI solve per sample), ``"offline"`` (5.3, Wan &
+    Kothare's nested ellipsoids: the real-time mode) or ``"hybrid"`` (5.4: a reduced problem
+    over a library of certified online solutions every sample, the online problem every
+    ``hybrid_period`` samples)."""
     offline_state: list[float] | None = None
-    """Outermost state of the offline levels [SI units]; required with ``mpc = "offline"``."""
+    """Outermost state of the offline levels [SI units]; required with ``mpc = "offline"`` and
+    ``"hybrid"`` (whose library starts with the solutions at the offline levels' states)."""
     offline_levels: int = 20
     """Number of offline levels."""
     offline_ratio: float = 0.8
     """Size ratio of consecutive offline levels, in ``(0, 1)``."""
+    hybrid_period: int = 100
+    """The hybrid MPC solves the online problem at least every this many samples."""
+    hybrid_ratio: float = 1.2
+    """... and where the reduced problem's cost bound exceeds this times the last online
+    solve's."""
+    hybrid_size: int = 96
+    """The most certified solutions the hybrid MPC's library keeps."""
     stroke_limit: float | None = None
     """Suspension stroke limit [m]: ``|x3| <= stroke_limit`` becomes a constraint of the MPC
     (Kothare's output constraint), beside the actuator limit; ``None``: none."""
@@ -148,16 +158,29 @@ class ORFTPCSettings:
         if self.mpc not in MPC_MODES:
             out.append(f"controller mpc {self.mpc!r} is unknown; expected one of "
                        f"{list(MPC_MODES)}")
-        if self.mpc == "offline" or self.offline_state is not None:
+        if self.mpc in ("offline", "hybrid") or self.offline_state is not None:
             need("offline_state", isinstance(self.offline_state, list)
                  and len(self.offline_state) == 4 and all(_finite(v) for v in self.offline_state)
                  and any(v != 0 for v in self.offline_state),
-                 "4 finite numbers, not all zero (required with mpc = 'offline')")
-        need("offline_levels", isinstance(self.offline_levels, int)
-             and not isinstance(self.offline_levels, bool) and 1 <= self.offline_levels <= 1000,
+                 f"4 finite numbers, not all zero (required with mpc = {self.mpc!r})"
+                 if self.mpc != "online" else "4 finite numbers, not all zero")
+        if self.mpc == "hybrid" and self.disturbance_weight is not None:
+            out.append("controller disturbance_weight is set with mpc = 'hybrid'; expected it "
+                       "absent (the disturbance row is not homogeneous in the LMIs' matrices, "
+                       "so combinations of solutions are not certified)")
+        need("offline_levels",
+             _integer(self.offline_levels) and 1 <= self.offline_levels <= 1000,
              "an integer in [1, 1000]")
         need("offline_ratio", _finite(self.offline_ratio) and 0 < self.offline_ratio < 1,
              "a number in (0, 1)")
+        need("hybrid_period", _integer(self.hybrid_period) and 1 <= self.hybrid_period <= 10**6,
+             "an integer in [1, 1000000]")
+        need("hybrid_ratio", _finite(self.hybrid_ratio) and 1 <= self.hybrid_ratio <= LARGEST,
+             f"a number in [1, {LARGEST:g}]")
+        levels = self.offline_levels if self.mpc == "hybrid" and _integer(self.offline_levels) \
+            else 1
+        need("hybrid_size", _integer(self.hybrid_size) and levels <= self.hybrid_size <= 10000,
+             f"an integer in [{levels}, 10000] (at least offline_levels with mpc = 'hybrid')")
         need("stroke_limit", self.stroke_limit is None or positive(self.stroke_limit),
              "a number > 0 [m] or absent")
         need("output_form", self.output_form in ("soft", "hard"), "'soft' or 'hard'")
@@ -193,6 +216,10 @@ def _output_problems(constraints) -> list[str]:
         if not (_finite(c["limit"]) and c["limit"] > 0):
             out.append(f"{where}.limit = {c['limit']!r} is invalid; expected a number > 0")
     return out
+
+
+def _integer(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
 
 
 def _finite(x) -> bool:

@@ -14,8 +14,9 @@ STATUS_CODES = {"optimal": 0, "skipped": 1, "inaccurate": 2, "infeasible": 3, "o
 LYAPUNOV = ("parameter-dependent", "common")
 #: The online solvers of :class:`~orftpc_cosim.control.online.RobustMPC`.
 SOLVERS = ("clarabel", "ipm")
-#: The solves that can give a sample's gain (``RobustMPC.paths``), with their trace codes.
-SOLVE_PATHS = {"ipm": 1, "ipm-cold": 2, "clarabel": 3}
+#: The solves that can give a sample's gain (``RobustMPC.paths``, ``HybridMPC.paths``), with
+#: their trace codes: ``"reduced"`` is the hybrid MPC's reduced problem.
+SOLVE_PATHS = {"ipm": 1, "ipm-cold": 2, "clarabel": 3, "reduced": 4}
 
 
 @dataclass
@@ -91,8 +92,8 @@ class MPCSolution:
         gain lies beyond the limit (largest over the outputs, in the outputs' units); 0 when
         the limit holds.
     path : str
-        The solve that gave the new gain (``"ipm"``, ``"ipm-cold"``, ``"clarabel"``; empty
-        without one).
+        The solve that gave the new gain (``"ipm"``, ``"ipm-cold"``, ``"clarabel"``, the
+        hybrid MPC's ``"reduced"``; empty without one).
     clipped : bool
         Whether the final clipping to ``umax`` changed ``u``.
     """

@@ -1,0 +1,258 @@
+r"""Hybrid online robust MPC (method.md 5.4): every sample a reduced problem over a library of
+certified solutions, the full online problem (:mod:`~orftpc_cosim.control.online`) only every
+``period`` samples, where the reduced one has no point or where its cost bound grew.
+
+Why a combination of certified solutions is certified. A library entry is a certified
+solution of the online LMIs (:mod:`~orftpc_cosim.control.lmi`) written for the state itself
+rather than the unit state: ``(gamma_i, X_i, Y_i, M_{r,i}, Zhat_i, Z_{o,i}) = s^2 (...)~`` of
+the scaled problem solved at a state of norm ``s`` (``Zhat`` unchanged: it is already the
+unscaled input bound matrix). Without a disturbance row, the input LMI
+``[Zhat, Y; Y^T, XX - M_r] >= 0``, the cost LMI and the output LMI are linear and homogeneous
+in these matrices, so every combination with ``lambda_i >= 0`` satisfies them: a sum of
+positive semidefinite matrices is one. They hold *by construction*; no sample checks them.
+What is left depends on the state or is a bound: the input bound
+``diag(sum lambda_i Zhat_i) <= 1`` and the output bound ``diag(sum lambda_i Z_{o,i}) <= 1``
+(``1 + sigma`` soft), linear in ``lambda``, and the state's LMI
+``[1, x^T; x, sum lambda_i M_{r,i}] >= 0`` per vertex. The reduced problem
+(:mod:`~orftpc_cosim.control.reduced`) minimizes ``sum lambda_i gamma_i`` (plus the soft
+outputs' penalty) over them, and every sample checks these small ones again from the entries'
+data, not the solver's iterates (:func:`~orftpc_cosim.control.reduced.combination`): the bound
+rows at ``lambda`` and each vertex's ``(n+1) x (n+1)`` state LMI, by its Schur complement
+(``S_r = sum lambda_i M_{r,i}`` positive definite and ``x^T S_r^-1 x <= 1``), the state's
+LMI of :mod:`~orftpc_cosim.control.lmi` written unscaled. The gain is the combination's,
+``F = (sum lambda_i Y_i)(sum lambda_i X_i)^-1``, with the cost bound ``sum lambda_i gamma_i``.
+Wan & Kothare's offline table (:mod:`~orftpc_cosim.control.offline`) is the special case
+``lambda = e_i`` (scaled).
+
+The library starts with the solutions at the offline design's states and grows with every
+full solve's certified solution, up to ``size`` entries (then the entry unused for longest
+leaves). A full solve runs at least every ``period`` samples, where the reduced problem has
+no strictly feasible point, and where its penalized cost per ``|x|^2`` (``(gamma + rho sum
+sigma) / |x|^2``, which does not shrink with the state as ``gamma`` does) exceeds ``ratio``
+times the last full solve's: there the library lacks the state's direction. Its gain is
+then the full solve's, and the next reduced solve starts from it alone.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from orftpc_cosim.control.reduced import combination, reduced_solve
+from orftpc_cosim.control.solution import STATUS_CODES, Candidate, MPCSolution
+from orftpc_cosim.errors import InfeasibleLMIError, SettingError
+
+#: The reduced solver's most Newton steps per sample.
+MAX_STEPS = 100
+
+
+class Library:
+    """Certified solutions, unscaled (module docstring), with room for ``size``.
+
+    Parameters
+    ----------
+    size : int
+        The most entries.
+    nx, nu, nz, vertices : int
+        Dimensions: state, input, constrained outputs, Lyapunov matrices.
+    """
+
+    def __init__(self, size: int, nx: int, nu: int, nz: int, vertices: int):
+        self.size, self.count = size, 0
+        self.gamma = np.zeros(size)
+        self.M = np.zeros((size, vertices, nx, nx))
+        self.X = np.zeros((size, nx, nx))
+        self.Y = np.zeros((size, nu, nx))
+        self.U = np.zeros((size, nu))
+        self.W = np.zeros((size, nz))
+        self.used = np.zeros(size)
+
+    def add(self, c: Candidate, s: float, now: float) -> int:
+        """Add the certified candidate ``c`` of the problem scaled at state norm ``s``
+        (replacing the entry unused for longest when full); its index.
+
+        Parameters
+        ----------
+        c : Candidate
+            A candidate that passed the certificate.
+        s : float
+            Its state's norm.
+        now : float
+            The time stamp of its use (the sample).
+        """
+        i = self.count if self.count < self.size else int(np.argmin(self.used))
+        self.count = min(self.count + 1, self.size)
+        s2 = s * s
+        self.gamma[i] = c.gamma * s2
+        self.M[i] = np.array(c.M) * s2
+        self.X[i] = c.X * s2
+        self.Y[i] = c.Y * s2
+        self.U[i] = np.diag(np.atleast_2d(c.Z))
+        if self.W.shape[1]:
+            self.W[i] = np.diag(c.Zo) * s2
+        self.used[i] = now
+        return i
+
+
+class HybridMPC:
+    r"""The hybrid MPC (module docstring) around a full online MPC.
+
+    Parameters
+    ----------
+    full : RobustMPC
+        The full online MPC (its solver, its soft or hard outputs; no disturbance row).
+    states : array_like, shape (N, nx)
+        The states whose full solutions start the library (normalized coordinates), e.g. the
+        offline design's :func:`~orftpc_cosim.control.offline.geometric_states`.
+    period : int
+        A full solve every ``period`` samples (at the least).
+    ratio : float
+        A full solve where the reduced cost bound exceeds ``ratio`` times the last full one.
+    size : int
+        The library's most entries.
+    tol : float
+        The reduced solver's relative duality gap.
+
+    Raises
+    ------
+    SettingError
+        For a disturbance row, ``period < 1``, ``ratio < 1``, ``size`` below the number of
+        states, ``tol`` outside ``(0, 1)``.
+    InfeasibleLMIError
+        When no state gives a certified solution.
+    """
+
+    def __init__(self, full, states: Sequence, period: int = 100, ratio: float = 1.2,
+                 size: int = 96, tol: float = 1e-2):
+        states = np.atleast_2d(np.asarray(states, float))
+        if full.p.mu_d is not None:
+            raise SettingError("hybrid MPC: a disturbance row is not homogeneous in the "
+                               "LMIs' matrices, so combinations of solutions are not "
+                               "certified; expected disturbance_weight absent")
+        if int(period) != period or period < 1:
+            raise SettingError(f"hybrid period = {period!r}; expected an integer >= 1")
+        if not ratio >= 1:
+            raise SettingError(f"hybrid ratio = {ratio!r}; expected a number >= 1")
+        if int(size) != size or size < len(states):
+            raise SettingError(f"hybrid size = {size!r}; expected an integer >= the "
+                               f"{len(states)} design states")
+        if not 0 < tol < 1:
+            raise SettingError(f"hybrid tol = {tol!r}; expected a number in (0, 1)")
+        self.full, self.period, self.ratio, self.tol = full, int(period), float(ratio), tol
+        p = full.p
+        self.nx, self.nu, self.umax, self.min_norm = p.nx, p.nu, p.umax, full.min_norm
+        self.soft = bool(p.nz and p.soft)
+        self.rho = p.slack_weight
+        self.library = Library(int(size), p.nx, p.nu, p.nz, 1 if p.common else len(p.A))
+        for x in states:  # the full online solve: any certified solution will do
+            if full.solve(x).certified:
+                self.library.add(*full.candidate, 0.0)
+        if not self.library.count:
+            raise InfeasibleLMIError("hybrid MPC: no design state has a certified solution")
+        full.counts, full.paths = dict.fromkeys(full.counts, 0), dict.fromkeys(full.paths, 0)
+        #: The combination (``lambda``) of the last reduced solve, its next warm start.
+        self.lam = np.zeros(0)
+        self._reduce(states[0], np.zeros(0))  # compiled now (or loaded), not in a sample
+        self.F = np.zeros((p.nu, p.nx))
+        self.gamma, self.full_cost = float("nan"), float("inf")
+        self.counts = dict.fromkeys(STATUS_CODES, 0)
+        self.paths = {"reduced": 0, **full.paths}
+        self.clipped, self.sample, self.last_full = 0, 0, -self.period
+        #: Why each full solve ran: its period, no certified reduced point, the ratio.
+        self.triggers = {"period": 0, "infeasible": 0, "ratio": 0}
+
+    def _certified(self, x: np.ndarray, lam: np.ndarray) -> tuple | None:
+        """Where the per-sample checks of ``lam`` hold
+        (:func:`~orftpc_cosim.control.reduced.combination`): the gain, the cost bound, the
+        output excess [output units] and the penalized cost per ``|x|^2`` (``gamma +
+        rho sum sigma``, ``sigma_j = (W^T lam - 1)_j^+``, what the ratio compares); else
+        ``None``."""
+        lib, k = self.library, self.library.count
+        ok, Fn, gamma, out = combination(lam, lib.gamma[:k], lib.M[:k], lib.X[:k], lib.Y[:k],
+                                         lib.U[:k], lib.W[:k], x, self.soft)
+        if not ok:
+            return None
+        over = np.maximum(out - 1.0, 0.0)
+        excess = float(np.max((np.sqrt(1.0 + over) - 1.0) * self.full.p.zmax)) \
+            if out.size else 0.0
+        return Fn, gamma, excess, (gamma + self.rho * over.sum()) / (x @ x)
+
+    def _reduce(self, x: np.ndarray, warm: np.ndarray) -> tuple:
+        """The reduced solve at ``x`` from ``warm``: its point, certified (as
+        :meth:`_certified`) or ``None``, and its Newton steps."""
+        lib, k = self.library, self.library.count
+        lam, _, found, steps = reduced_solve(x, lib.gamma[:k], lib.M[:k], lib.U[:k], lib.W[:k],
+                                             self.rho, self.soft, warm, self.tol, MAX_STEPS)
+        return lam, self._certified(x, lam) if found else None, steps
+
+    def _full(self, x: np.ndarray) -> tuple:
+        """The full online solve at ``x``; where certified its solution joins the library
+        and the next reduced solve starts from it alone."""
+        sol = self.full.solve(x)
+        self.last_full = self.sample
+        got = None
+        if sol.certified:
+            c, s = self.full.candidate
+            i = self.library.add(c, s, self.sample)
+            self.lam = np.eye(self.library.count)[i]
+            sigma = 0.0 if c.sigma is None else float(np.maximum(c.sigma, 0.0).sum())
+            self.full_cost = c.gamma + self.rho * sigma  # per |x|^2: the scaled problem's
+            got = (np.linalg.solve(np.diag(self.umax), sol.F), sol.gamma, sol.slack)
+        return sol, got
+
+    def solve(self, x) -> MPCSolution:
+        """The control at state ``x`` (as :meth:`RobustMPC.solve
+        <orftpc_cosim.control.online.RobustMPC.solve>`; path ``"reduced"`` where the
+        reduced problem gave the gain, else the full solve's; ``iterations`` the reduced
+        solver's Newton steps plus the full solve's iterations; :attr:`triggers` counts why
+        each full solve ran).
+
+        Parameters
+        ----------
+        x : array_like
+            State (normalized).
+        """
+        t0 = time.perf_counter()
+        x = np.asarray(x, float).reshape(self.nx)
+        status, certified, excess, path, iters, solver_time = "skipped", False, 0.0, "", 0, 0.0
+        self.sample += 1
+        if np.linalg.norm(x) >= self.min_norm:
+            lib, k = self.library, self.library.count
+            got = None
+            due = "period" if self.sample - self.last_full >= self.period else ""
+            if not due:
+                lam, got, iters = self._reduce(x, self.lam if self.lam.shape[0] == k
+                                               else np.zeros(0))
+                if got is None:
+                    due = "infeasible"
+                else:
+                    self.lam = lam
+                    lib.used[:k][lam > 1e-6 * lam.max()] = self.sample
+                    status, path, excess = "optimal", "reduced", got[2]
+                    if got[3] > self.ratio * self.full_cost:
+                        due = "ratio"
+            if due:
+                self.triggers[due] += 1
+                sol, new = self._full(x)
+                iters, solver_time = iters + sol.iterations, sol.solver_time
+                if new is not None:
+                    got, status, path, excess = new, sol.status, sol.path, sol.slack
+                elif got is None:
+                    status = sol.status
+            if got is not None:
+                certified = True
+                self.F = np.diag(self.umax) @ got[0]
+                self.gamma = got[1]
+        self.counts[status] += 1
+        if path:
+            self.paths[path] += 1
+        raw = self.F @ x
+        u = np.clip(raw, -self.umax, self.umax)
+        clipped = bool(np.any(u != raw))
+        self.clipped += clipped
+        return MPCSolution(u=u, F=self.F.copy(), gamma=self.gamma, status=status,
+                           solve_time=time.perf_counter() - t0, solver_time=solver_time,
+                           iterations=iters, certified=certified, slack=excess, path=path,
+                           clipped=clipped)

@@ -1,0 +1,149 @@
+"""The hybrid MPC (orftpc_cosim.control.hybrid): its gains against the full problem's
+certificate, the full online MPC, its library and its settings."""
+
+import numpy as np
+import pytest
+
+from orftpc_cosim.control.hybrid import HybridMPC, Library
+from orftpc_cosim.control.lmi import certificate_margin, certified_bounds
+from orftpc_cosim.control.offline import geometric_states
+from orftpc_cosim.control.online import RobustMPC
+from orftpc_cosim.control.settings import ORFTPCSettings
+from orftpc_cosim.control.solution import Candidate
+from orftpc_cosim.errors import SettingError
+from orftpc_cosim.model.lpv import QUARTER_CAR_SX, quarter_car_lpv
+from orftpc_cosim.model.quarter_car import QuarterCarParameters
+
+X1 = np.array([-0.025, 0.94, -0.052, 0.2]) / QUARTER_CAR_SX
+
+
+def model():
+    return quarter_car_lpv(QuarterCarParameters(), 0.01).normalized(QUARTER_CAR_SX, [1500.0],
+                                                                    [1.0], [1.0, 1.0])
+
+
+def full_mpc(soft: bool) -> RobustMPC:
+    m = model()
+    out = [(np.array([0.0, 0.0, QUARTER_CAR_SX[2], 0.0]), 0.04)] if soft else None
+    return RobustMPC(list(zip(m.A, m.B)), 115.0 * np.eye(4), 15.0 * np.eye(1), 1.0,
+                     solver="ipm", output_constraints=out)
+
+
+def closed_loop(mpc, samples: int = 60):
+    """The polytopic model driven by ``mpc`` from a state the offline levels do not contain
+    (their signs flipped), the vertex weight swept: each sample's state, solution and the
+    hybrid MPC's combination ``lambda``, before the next sample."""
+    m = model()
+    x = 0.6 * X1 * np.array([1.0, -1.0, -1.0, 1.0])
+    for k in range(samples):
+        th = 0.5 + 0.5 * np.sin(0.3 * k)
+        sol = mpc.solve(x)
+        yield x, sol, getattr(mpc, "lam", np.zeros(0))  # checked before the next sample
+        A = th * m.A[0] + (1 - th) * m.A[1]
+        B = th * m.B[0] + (1 - th) * m.B[1]
+        x = A @ x + B @ sol.u
+
+
+@pytest.fixture(scope="module", params=[False, True], ids=["hard", "soft"])
+def hybrid(request):
+    return HybridMPC(full_mpc(request.param), geometric_states(X1, 10, 0.7), size=24)
+
+
+def test_every_reduced_gain_passes_the_full_problems_certificate(hybrid):
+    """Certified by construction: each sample's combination of library entries, written as a
+    candidate of the full problem at that state (scaled to the unit state), passes the
+    full problem's own certificate (:func:`~orftpc_cosim.control.lmi.certificate_margin`,
+    every LMI of the online MPC by its eigenvalues), which the hybrid MPC never calls."""
+    lib, p = hybrid.library, hybrid.full.p
+    reduced = 0
+    for x, sol, lam in closed_loop(hybrid):
+        if sol.path != "reduced":
+            continue
+        reduced += 1
+        s = float(np.linalg.norm(x))
+
+        def comb(a, lam=lam):
+            return np.tensordot(lam, a[:len(lam)], 1)
+
+        Zo = np.diag(comb(lib.W)) if p.nz else None
+        over = np.maximum(comb(lib.W) - 1.0, 0.0) / s**2 if hybrid.soft else None
+        c = Candidate("solved", comb(lib.gamma) / s**2, comb(lib.X) / s**2,
+                      comb(lib.Y) / s**2, [comb(lib.M[:, r]) / s**2 for r in range(2)],
+                      np.diag(comb(lib.U)), Zo=None if Zo is None else Zo / s**2, sigma=over)
+        assert certificate_margin(p, c, x / s, s, certified_bounds(p, s, over)) >= 0
+        np.testing.assert_allclose(sol.F, np.linalg.solve(c.X.T, c.Y.T).T, rtol=1e-9)
+        assert sol.gamma == pytest.approx(comb(lib.gamma), rel=1e-12)
+        assert np.all(np.abs(sol.u) <= 1.0)
+    assert reduced >= 40
+
+
+def test_the_reduced_cost_bound_is_never_below_the_full_optimum(hybrid):
+    """A combination is one feasible point of the full problem at the state: its cost bound
+    is at least the full online MPC's optimum there (to the latter's tightening)."""
+    full = full_mpc(hybrid.soft)
+    for x, sol, _ in closed_loop(hybrid, 30):
+        if sol.path == "reduced":
+            assert sol.gamma >= full.solve(x).gamma * (1 - 1e-3)
+
+
+def test_with_period_one_it_is_the_full_online_mpc():
+    """``period = 1``: every sample is a full solve, and ``u`` is the online MPC's (the
+    central-path selection: where it was warm-started does not matter)."""
+    h = HybridMPC(full_mpc(False), geometric_states(X1, 5, 0.7), period=1)
+    ref = full_mpc(False)
+    for x, sol, _ in closed_loop(h, 20):
+        assert sol.path == "ipm"
+        np.testing.assert_allclose(sol.u, ref.solve(x).u, rtol=1e-6, atol=1e-9)
+    assert h.triggers["period"] == 20 and h.paths["reduced"] == 0
+
+
+def test_the_library_replaces_the_entry_unused_for_longest():
+    """Full, the library replaces the entry whose last use is oldest; ``Zhat`` is stored as
+    it is, the other matrices times ``s^2`` (the unscaled problem's)."""
+    lib = Library(2, 2, 1, 0, 1)
+
+    def cand(g):
+        return Candidate("solved", g, np.eye(2), np.ones((1, 2)), [g * np.eye(2)],
+                         np.full((1, 1), 0.5))
+
+    assert lib.add(cand(1.0), 2.0, now=1) == 0 and lib.add(cand(2.0), 1.0, now=2) == 1
+    lib.used[0] = 5  # entry 0 was used since
+    assert lib.add(cand(3.0), 1.0, now=6) == 1 and lib.count == 2
+    np.testing.assert_allclose(lib.gamma, [4.0, 3.0])
+    np.testing.assert_allclose(lib.M[0, 0], 4.0 * np.eye(2))
+    np.testing.assert_allclose(lib.U[:, 0], [0.5, 0.5])
+
+
+@pytest.mark.parametrize("kwargs, expected", [
+    (dict(period=0), "hybrid period = 0; expected an integer >= 1"),
+    (dict(ratio=0.5), "hybrid ratio = 0.5; expected a number >= 1"),
+    (dict(size=3), "hybrid size = 3; expected an integer >= the 5 design states"),
+    (dict(tol=2.0), "hybrid tol = 2.0; expected a number in (0, 1)"),
+])
+def test_bad_arguments_name_what_is_wrong(kwargs, expected):
+    with pytest.raises(SettingError, match=expected.replace("(", r"\(").replace(")", r"\)")):
+        HybridMPC(full_mpc(False), geometric_states(X1, 5, 0.7), **kwargs)
+
+
+def test_a_disturbance_row_is_refused():
+    """The disturbance row is not homogeneous in the LMIs' matrices: combinations would not
+    be certified, so the hybrid MPC refuses it (and the settings say so)."""
+    m = model()
+    full = RobustMPC(list(zip(m.A, m.B, m.D)), 115.0 * np.eye(4), 15.0 * np.eye(1), 1.0,
+                     disturbance_weight=1.0)
+    with pytest.raises(SettingError, match="disturbance row is not homogeneous"):
+        HybridMPC(full, geometric_states(X1, 5, 0.7))
+    s = ORFTPCSettings(mpc="hybrid", offline_state=[-0.025, 0.94, -0.052, 0.2],
+                       disturbance_weight=1.0)
+    assert any("disturbance_weight is set with mpc = 'hybrid'" in p for p in s.problems())
+
+
+def test_settings_need_the_offline_state_and_sane_hybrid_values():
+    s = ORFTPCSettings(mpc="hybrid", hybrid_period=0, hybrid_ratio=0.9, hybrid_size=5)
+    problems = "\n".join(s.problems())
+    assert "offline_state = None is invalid; expected 4 finite numbers, not all zero " \
+           "(required with mpc = 'hybrid')" in problems
+    assert "hybrid_period = 0 is invalid; expected an integer in [1, 1000000]" in problems
+    assert "hybrid_ratio = 0.9 is invalid" in problems
+    assert "hybrid_size = 5 is invalid; expected an integer in [20, 10000]" in problems
+    assert not ORFTPCSettings(hybrid_size=5).problems()  # only checked against the levels

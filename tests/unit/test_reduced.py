@@ -1,0 +1,120 @@
+"""The hybrid MPC's reduced problem (orftpc_cosim.control.reduced) against Clarabel on the same
+problem, a dense Newton step, and rounding."""
+
+import cvxpy as cp
+import numpy as np
+import pytest
+
+from orftpc_cosim.control.hybrid import HybridMPC
+from orftpc_cosim.control.offline import geometric_states
+from orftpc_cosim.control.online import RobustMPC
+from orftpc_cosim.control.reduced import _newton, _start, combination, reduced_solve
+from orftpc_cosim.model.lpv import QUARTER_CAR_SX, quarter_car_lpv
+from orftpc_cosim.model.quarter_car import QuarterCarParameters
+
+X1 = np.array([-0.025, 0.94, -0.052, 0.2]) / QUARTER_CAR_SX  # the offline outermost state
+STROKE = 0.04
+#: States inside the library's reach, in normalized coordinates.
+STATES = [np.array(v) for v in ([-0.3, 2.0, -1.5, 0.8], [0.5, -4.0, 2.0, -1.0],
+                                [-1.0, 6.0, -3.0, 1.5], [0.05, -0.4, 0.3, 0.1])]
+
+
+def library(soft: bool):
+    """A hybrid MPC's library over the offline states and four more full solves."""
+    m = quarter_car_lpv(QuarterCarParameters(), 0.01).normalized(QUARTER_CAR_SX, [1500.0],
+                                                                 [1.0], [1.0, 1.0])
+    out = [(np.array([0.0, 0.0, QUARTER_CAR_SX[2], 0.0]), STROKE)] if soft else None
+    full = RobustMPC(list(zip(m.A, m.B)), 115.0 * np.eye(4), 15.0 * np.eye(1), 1.0,
+                     solver="ipm", output_constraints=out)
+    h = HybridMPC(full, geometric_states(X1, 8, 0.7), size=16)
+    for x in STATES:
+        h._full(x)
+    lib, k = h.library, h.library.count
+    return h, (lib.gamma[:k], lib.M[:k], lib.U[:k], lib.W[:k])
+
+
+@pytest.fixture(scope="module", params=[False, True], ids=["hard", "soft"])
+def lib(request):
+    return library(request.param)
+
+
+def clarabel_reduced(x, c, M, U, W, rho, soft):
+    """The reduced problem (module docstring of orftpc_cosim.control.reduced) in cvxpy."""
+    lam = cp.Variable(len(c), nonneg=True)
+    sig = cp.Variable(W.shape[1], nonneg=True) if soft else None
+    cons = [U.T @ lam <= 1, W.T @ lam <= 1 + (sig if soft else 0)]
+    for r in range(M.shape[1]):
+        Mr = sum(lam[i] * M[i, r] for i in range(len(c)))
+        cons.append(cp.bmat([[np.ones((1, 1)), x[None]], [x[:, None], Mr]]) >> 0)
+    cost = c @ lam + (rho * cp.sum(sig) if soft else 0)
+    prob = cp.Problem(cp.Minimize(cost), cons)
+    prob.solve(solver=cp.CLARABEL, tol_gap_rel=1e-8, tol_gap_abs=1e-12, tol_feas=1e-8)
+    return prob
+
+
+@pytest.mark.parametrize("x", STATES + [0.5 * X1, -0.2 * X1], ids=range(6))
+def test_reduced_cost_is_within_its_gap_of_clarabels_optimum(lib, x):
+    """The reduced solve's point is strictly feasible (the per-sample checks pass) and its
+    cost lies above Clarabel's optimum of the same problem by less than the gap bound
+    ``tol`` of the cost, cold and warm-started from a neighbouring state's answer."""
+    h, (c, M, U, W) = lib
+    ref = clarabel_reduced(x, c, M, U, W, h.rho, h.soft)
+    assert ref.status == "optimal"
+    for warm in (np.zeros(0), reduced_solve(1.02 * x, c, M, U, W, h.rho, h.soft, np.zeros(0),
+                                            h.tol, 100)[0]):
+        lam, sig, found, steps = reduced_solve(x, c, M, U, W, h.rho, h.soft, warm, h.tol, 100)
+        assert found and steps < 100
+        ok, F, gamma, out = combination(lam, c, M, h.library.X[:len(c)],
+                                        h.library.Y[:len(c)], U, W, x, h.soft)
+        assert ok
+        cost = gamma + h.rho * np.maximum(out - 1.0, 0.0).sum()
+        assert ref.value * (1 - 1e-7) <= cost <= ref.value * (1 + h.tol)
+
+
+def test_a_state_beyond_every_combination_is_reported_infeasible(lib):
+    """Far outside the library's reach (no lambda keeps the input bound and contains the
+    state) the solve reports no point, as Clarabel reports the problem infeasible."""
+    h, (c, M, U, W) = lib
+    x = 1e3 * X1
+    assert clarabel_reduced(x, c, M, U, W, h.rho, h.soft).status == "infeasible"
+    assert not reduced_solve(x, c, M, U, W, h.rho, h.soft, np.zeros(0), h.tol, 100)[2]
+
+
+def test_newton_step_solves_the_dense_newton_system(lib):
+    """The Woodbury step equals ``-H^-1 g`` of the barrier ``t f + phi`` written out densely
+    (gradient and Hessian of each log term, the log-determinants' ``tr(S^-1 M_i S^-1 M_k)``)."""
+    h, (c, M, U, W) = lib
+    x = STATES[0]
+    Ut, Wt = np.ascontiguousarray(U.T), np.ascontiguousarray(W.T)
+    lam, sig, found, _ = _start(x, c, M, Ut, Wt, h.rho, h.soft, np.zeros(0))
+    assert found
+    t, K, soft = 3.0 / c.mean(), len(c), h.soft
+    ns = W.shape[1] if soft else 0
+    g = np.r_[t * c - 1 / lam, t * h.rho - 1 / sig] if soft else t * c - 1 / lam
+    H = np.diag(np.r_[1 / lam**2, 1 / sig**2] if soft else 1 / lam**2)
+    rows = [np.r_[u, np.zeros(ns)] for u in Ut]
+    rows += [np.r_[w, -np.eye(ns)[j]] if soft else w for j, w in enumerate(Wt)]
+    slack = [1 - Ut @ lam, 1 - Wt @ lam + (sig if soft else 0)]
+    for a, s in zip(rows, np.concatenate(slack)):
+        g += a / s
+        H += np.outer(a, a) / s**2
+    for r in range(M.shape[1]):
+        Si = np.linalg.inv(np.tensordot(lam, M[:, r], 1) - np.outer(x, x))
+        P = np.array([Si @ M[i, r] for i in range(K)])
+        g[:K] -= np.einsum("kii->k", P)
+        H[:K, :K] += np.einsum("iab,kba->ik", P, P)
+    step, dec = _newton(lam, sig, c, M, Ut, Wt, np.outer(x, x), h.rho, t, soft)
+    np.testing.assert_allclose(step, -np.linalg.solve(H, g), rtol=1e-8, atol=1e-12 * np.abs(
+        step).max())
+    assert dec == pytest.approx(g @ np.linalg.solve(H, g), rel=1e-8)
+
+
+def test_rounding_does_not_move_the_answer(lib):
+    """The answer is the centre at its ``t`` to rounding, not wherever the steps stopped: the
+    state perturbed by 1e-12 relative moves ``lambda`` by less than 1e-8 relative."""
+    h, (c, M, U, W) = lib
+    for x in STATES:
+        warm = reduced_solve(1.02 * x, c, M, U, W, h.rho, h.soft, np.zeros(0), h.tol, 100)[0]
+        a = reduced_solve(x, c, M, U, W, h.rho, h.soft, warm, h.tol, 100)[0]
+        b = reduced_solve(x * (1 + 1e-12), c, M, U, W, h.rho, h.soft, warm, h.tol, 100)[0]
+        assert np.abs(a - b).max() <= 1e-8 * np.abs(a).max()
