@@ -3,7 +3,8 @@ scenario: the online MPC (method.md 5.2) solved by Clarabel (through cvxpy, and 
 data) and by the warm-started interior-point method (``solver="ipm"``: stopped on the central
 path, the package's selection; "ipm gap-stop": stopped anywhere below the gap, the cost of
 that selection side by side), against the offline
-table (5.3, Wan & Kothare), and their closed-loop cost.
+table (5.3, Wan & Kothare) and the hybrid MPC (5.4: a reduced problem over a library of
+certified solutions, the online problem at times), and their closed-loop cost.
 
 1. Replays the true-state trajectory of the paper's scenario (one co-simulation) through each
    MPC, for each Lyapunov option. Prints the median and 95th percentile per sample, the
@@ -12,8 +13,9 @@ table (5.3, Wan & Kothare), and their closed-loop cost.
    at tight tolerances ends "almost solved" on these LMIs and reports a gamma below the
    optimum; its distance is printed too). Then the ratios, side by side.
 2. Runs the scenario closed loop with the dynamic-fault observer: online with each solver,
-   offline; prints the body-acceleration RMS, the quadratic cost and the controller's wall
-   time per sample.
+   offline, hybrid; prints the body-acceleration RMS, the quadratic cost and the controller's
+   wall time per sample; then, with the stroke limit on (examples/paper_stroke.toml), the
+   online, hybrid and offline MPC's RMS and per-sample time (median, p95, p99, max).
 
 Run: ``python benchmarks/mpc_timing.py``.
 """
@@ -27,6 +29,7 @@ import numpy as np
 from orftpc_cosim.app.metrics import compute_metrics
 from orftpc_cosim.app.runner import metric_columns, run_scenario
 from orftpc_cosim.app.scenario import load_scenario
+from orftpc_cosim.control.hybrid import HybridMPC
 from orftpc_cosim.control.ipm import InteriorPoint
 from orftpc_cosim.control.offline import OfflineRobustMPC, geometric_states
 from orftpc_cosim.control.online import RobustMPC
@@ -35,12 +38,13 @@ from orftpc_cosim.model.lpv import QUARTER_CAR_SX, quarter_car_lpv
 warnings.filterwarnings("ignore", message="Solution may be inaccurate")
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "examples" / "paper.toml"
+STROKE = ROOT / "examples" / "paper_stroke.toml"
 STATES = [f"plant.x{i}" for i in range(1, 5)]
-MODES = ("clarabel cvxpy", "clarabel fast", "ipm", "ipm gap-stop", "offline")
+MODES = ("clarabel cvxpy", "clarabel fast", "ipm", "ipm gap-stop", "offline", "hybrid")
 
 
-def scenario(*names):
-    scn = load_scenario(SCENARIO)
+def scenario(*names, path=SCENARIO):
+    scn = load_scenario(path)
     scn.variants = [v for v in scn.variants if v.name in names]
     return scn
 
@@ -69,14 +73,16 @@ def per_sample(mpc, xs, ref) -> dict:
     t = np.array([sols[i].solve_time for i in keep]) * 1e3
     new = [i for i in keep if sols[i].certified and np.isfinite(ref[i])]
     err = np.array([abs(sols[i].gamma - ref[i]) / ref[i] for i in new]) if new else np.nan
-    return dict(median=np.median(t), p95=np.percentile(t, 95),
+    return dict(median=np.median(t), p95=np.percentile(t, 95), p99=np.percentile(t, 99),
+                max=np.max(t),
                 iters=np.median([sols[i].iterations for i in keep]), counts=mpc.counts,
                 paths=getattr(mpc, "paths", None), err_med=np.median(err),
                 err_max=np.max(err))
 
 
 def main() -> None:
-    scn = scenario("true_state", "dynamic_fault", "dynamic_fault_offline")
+    scn = scenario("true_state", "dynamic_fault", "dynamic_fault_offline",
+                   "dynamic_fault_hybrid")
     off_settings = next(v.settings for v in scn.variants if v.name == "dynamic_fault_offline")
     Sx = np.array(QUARTER_CAR_SX)
     # the controller's own coordinates: the model normalized by Sx and umax
@@ -95,17 +101,20 @@ def main() -> None:
 
     print(f"{len(xs)} samples of the paper's scenario, Ts = {scn.Ts * 1e3:.0f} ms; gamma "
           "against the interior-point method run cold to a 1e-10 gap")
-    print(f"{'lyapunov':<21}{'mode':<16}{'median ms':>10}{'p95 ms':>9}{'iters':>6}"
-          f"{'gamma err med':>15}{'max':>10}")
+    print(f"{'lyapunov':<21}{'mode':<16}{'median ms':>10}{'p95 ms':>9}{'p99 ms':>9}"
+          f"{'max ms':>9}{'iters':>6}{'gamma err med':>15}{'max':>10}")
     med, p95 = {}, {}
     for lyap in ("parameter-dependent", "common"):
         ref = reference_gammas(verts, Q, R, lyap, xs)
         for mode in MODES:
+            states = geometric_states(np.asarray(off_settings.offline_state) / Sx,
+                                      off_settings.offline_levels, off_settings.offline_ratio)
             if mode == "offline":
-                states = geometric_states(np.asarray(off_settings.offline_state) / Sx,
-                                          off_settings.offline_levels, off_settings.offline_ratio)
                 mpc = OfflineRobustMPC(verts, Q, R, 1.0, states, lyapunov=lyap)
                 r = per_sample(mpc, xs, np.full(len(xs), np.nan))
+            elif mode == "hybrid":
+                mpc = HybridMPC(RobustMPC(verts, Q, R, 1.0, lyapunov=lyap, solver="ipm"), states)
+                r = per_sample(mpc, xs, ref)
             else:
                 mpc = RobustMPC(verts, Q, R, 1.0, lyapunov=lyap, fast=mode != "clarabel cvxpy",
                                 solver="ipm" if mode.startswith("ipm") else "clarabel",
@@ -114,11 +123,12 @@ def main() -> None:
             med[(lyap, mode)], p95[(lyap, mode)] = r["median"], r["p95"]
             err = ("" if mode == "offline"
                    else f"{r['err_med']:15.1e}{r['err_max']:10.1e}")
-            print(f"{lyap:<21}{mode:<16}{r['median']:10.4f}{r['p95']:9.3f}{r['iters']:6.0f}"
-                  f"{err}")
+            print(f"{lyap:<21}{mode:<16}{r['median']:10.4f}{r['p95']:9.3f}{r['p99']:9.3f}"
+                  f"{r['max']:9.3f}{r['iters']:6.0f}{err}")
             counts = {k: v for k, v in r["counts"].items() if v}
-            print(f"{'':<37}statuses {counts}" + (f", gains from {r['paths']}"
-                                                 if mode.startswith("ipm") else ""))
+            print(f"{'':<37}statuses {counts}" + (
+                f", gains from {r['paths']}" if mode.startswith("ipm") or mode == "hybrid"
+                else "") + (f", full solves by {mpc.triggers}" if mode == "hybrid" else ""))
     for lyap in ("parameter-dependent", "common"):
         print(f"{lyap}: median clarabel fast / ipm = "
               f"{med[(lyap, 'clarabel fast')] / med[(lyap, 'ipm')]:.2f} (p95 "
@@ -126,14 +136,16 @@ def main() -> None:
               f"clarabel fast = {med[(lyap, 'clarabel cvxpy')] / med[(lyap, 'clarabel fast')]:.2f}"
               f", ipm / offline = {med[(lyap, 'ipm')] / med[(lyap, 'offline')]:.0f}, "
               f"ipm central / gap-stop = {med[(lyap, 'ipm')] / med[(lyap, 'ipm gap-stop')]:.2f}"
-              f" (p95 {p95[(lyap, 'ipm')] / p95[(lyap, 'ipm gap-stop')]:.2f})")
+              f" (p95 {p95[(lyap, 'ipm')] / p95[(lyap, 'ipm gap-stop')]:.2f}), ipm / hybrid = "
+              f"{med[(lyap, 'ipm')] / med[(lyap, 'hybrid')]:.1f}")
     print("targets (issue #11): parameter-dependent ipm median <= 3 ms, p95 < 10 ms; common "
-          "median <= 1 ms")
+          "median <= 1 ms; (issue #23) hybrid median <= 0.3 ms, p99 <= 2 ms")
 
     print("\nclosed loop, dynamic-fault observer, road unknown (examples/paper.toml)")
     Qn, Rn = 115.0, 15.0
     wall = {}
-    for name in ("dynamic_fault_clarabel", "dynamic_fault_ipm", "dynamic_fault_offline"):
+    for name in ("dynamic_fault_clarabel", "dynamic_fault_ipm", "dynamic_fault_offline",
+                 "dynamic_fault_hybrid"):
         tr = runs.traces[name]
         met = compute_metrics(tr, metric_columns(scn), scn.model_parameters.static_tire_load,
                               scn.zmax)
@@ -148,7 +160,20 @@ def main() -> None:
     print(f"controller wall time: online ipm / offline = "
           f"{wall['dynamic_fault_ipm'] / wall['dynamic_fault_offline']:.0f} (target <= 5), "
           f"online clarabel / online ipm = "
-          f"{wall['dynamic_fault_clarabel'] / wall['dynamic_fault_ipm']:.2f}")
+          f"{wall['dynamic_fault_clarabel'] / wall['dynamic_fault_ipm']:.2f}, online ipm / "
+          f"hybrid = {wall['dynamic_fault_ipm'] / wall['dynamic_fault_hybrid']:.1f}")
+
+    print("\nclosed loop with the stroke limit (examples/paper_stroke.toml), per-sample time [ms]")
+    scn = scenario("dynamic_fault", "dynamic_fault_hybrid", "dynamic_fault_offline", path=STROKE)
+    runs = run_scenario(scn, None, STROKE.parent, progress=False)
+    print(f"{'variant':<24}{'acc RMS':>9}{'defl max':>10}{'median':>9}{'p95':>9}{'p99':>9}"
+          f"{'max':>9}  full solves")
+    for name, mt in runs.metrics.items():
+        print(f"{name:<24}{mt['body_acc_rms']:9.3f}{mt['susp_defl_max']:10.4f}"
+              + "".join(f"{mt[f'solve_time_{q}_ms']:9.3f}" for q in ("median", "p95", "p99",
+                                                                      "max"))
+              + (f"  {sum(v for k, v in mt['mpc_solver_paths'].items() if k != 'reduced')}"
+                 if "hybrid" in name else ""))
 
 
 if __name__ == "__main__":

@@ -29,8 +29,10 @@ full solve's certified solution, up to ``size`` entries (then the entry unused f
 leaves). A full solve runs at least every ``period`` samples, where the reduced problem has
 no strictly feasible point, and where its penalized cost per ``|x|^2`` (``(gamma + rho sum
 sigma) / |x|^2``, which does not shrink with the state as ``gamma`` does) exceeds ``ratio``
-times the last full solve's: there the library lacks the state's direction. Its gain is
-then the full solve's, and the next reduced solve starts from it alone.
+times the last full solve's (there the library lacks the state's direction), and where
+the reduced solution relaxes an output limit (soft outputs: the full problem's least
+penalized relaxation is worth its time). Its gain is then the full solve's, and the next
+reduced solve starts from it alone.
 """
 
 from __future__ import annotations
@@ -107,9 +109,10 @@ class HybridMPC:
         The states whose full solutions start the library (normalized coordinates), e.g. the
         offline design's :func:`~orftpc_cosim.control.offline.geometric_states`.
     period : int
-        A full solve every ``period`` samples (at the least).
+        A full solve at least every ``period`` samples.
     ratio : float
-        A full solve where the reduced cost bound exceeds ``ratio`` times the last full one.
+        A full solve where the reduced problem's penalized cost per ``|x|^2`` exceeds
+        ``ratio`` times the last full solve's (module docstring).
     size : int
         The library's most entries.
     tol : float
@@ -124,7 +127,7 @@ class HybridMPC:
         When no state gives a certified solution.
     """
 
-    def __init__(self, full, states: Sequence, period: int = 100, ratio: float = 1.2,
+    def __init__(self, full, states: Sequence, period: int = 100, ratio: float = 1.1,
                  size: int = 96, tol: float = 1e-2):
         states = np.atleast_2d(np.asarray(states, float))
         if full.p.mu_d is not None:
@@ -161,7 +164,7 @@ class HybridMPC:
         self.paths = {"reduced": 0, **full.paths}
         self.clipped, self.sample, self.last_full = 0, 0, -self.period
         #: Why each full solve ran: its period, no certified reduced point, the ratio.
-        self.triggers = {"period": 0, "infeasible": 0, "ratio": 0}
+        self.triggers = {"period": 0, "infeasible": 0, "ratio": 0, "relaxed": 0}
 
     def _certified(self, x: np.ndarray, lam: np.ndarray) -> tuple | None:
         """Where the per-sample checks of ``lam`` hold
@@ -233,6 +236,8 @@ class HybridMPC:
                     status, path, excess = "optimal", "reduced", got[2]
                     if got[3] > self.ratio * self.full_cost:
                         due = "ratio"
+                    elif got[2] > 0:
+                        due = "relaxed"
             if due:
                 self.triggers[due] += 1
                 sol, new = self._full(x)

@@ -83,9 +83,9 @@ class ORFTPCSettings:
     """Size ratio of consecutive offline levels, in ``(0, 1)``."""
     hybrid_period: int = 100
     """The hybrid MPC solves the online problem at least every this many samples."""
-    hybrid_ratio: float = 1.2
-    """... and where the reduced problem's cost bound exceeds this times the last online
-    solve's."""
+    hybrid_ratio: float = 1.1
+    """... where the reduced problem's penalized cost per ``|x|^2`` exceeds this times the
+    last online solve's, and where it relaxes an output limit (method.md 5.4)."""
     hybrid_size: int = 96
     """The most certified solutions the hybrid MPC's library keeps."""
     stroke_limit: float | None = None

@@ -152,3 +152,14 @@ def test_the_docs_print_what_the_paper_run_prints(paper_run, doc):
                 assert x == y, f"{doc}: {a!r} against {b!r}"
                 continue
             assert _numbers_agree(x, y, REL_TOL), f"{doc}: {x} where the run prints {y}, in {b!r}"
+
+
+def test_the_hybrid_mpc_is_within_two_percent_of_the_online_mpc(paper_run):
+    """Issue #23: the hybrid MPC (method.md 5.4) keeps the online MPC's body-acceleration
+    RMS within 2% while most samples solve only the reduced problem."""
+    m = paper_run[1]
+    hybrid, online = m["dynamic_fault_hybrid"], m["dynamic_fault"]
+    assert hybrid["body_acc_rms"] == pytest.approx(online["body_acc_rms"], rel=0.02)
+    assert hybrid["u_max"] <= 1500.0 + 1e-9
+    paths = hybrid["mpc_solver_paths"]
+    assert paths["reduced"] >= 0.8 * sum(paths.values())
