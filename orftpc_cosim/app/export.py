@@ -167,17 +167,18 @@ def _rewrite(fmu: Path, target: Path, patch, extra: dict[str, str] | None = None
 
 def host_needs(settings) -> str:
     """What the Python that runs a block FMU must have: numpy and scipy; clarabel for an
-    online MPC (which carries its compiled program: no cvxpy); numba for its interior-point
-    solver.
+    online or hybrid MPC (which carries its compiled program: no cvxpy); numba for its
+    interior-point solver and for the hybrid MPC's reduced solver.
 
     Parameters
     ----------
     settings : ORFTPCSettings or None
         The controller's settings; ``None`` for a block without (the faults, the road).
     """
-    if getattr(settings, "mpc", "") != "online":
+    mpc = getattr(settings, "mpc", "")
+    if mpc not in ("online", "hybrid"):
         return "numpy and scipy"
-    if getattr(settings, "solver", "") == "ipm":
+    if mpc == "hybrid" or getattr(settings, "solver", "") == "ipm":
         return "numpy, scipy, clarabel and numba"
     return "numpy, scipy and clarabel"
 

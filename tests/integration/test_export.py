@@ -25,9 +25,9 @@ from orftpc_cosim.app.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "examples" / "paper.toml"
-#: The online variant over the first 1.5 s (the bump and the first half second of the fault)
-#: keeps the suite short; the offline one runs the whole scenario.
-CASES = {"dynamic_fault_offline": 4.0, "dynamic_fault": 1.5}
+#: The online and hybrid variants over the first 1.5 s (the bump and the first half second of
+#: the fault) keep the suite short; the offline one runs the whole scenario.
+CASES = {"dynamic_fault_offline": 4.0, "dynamic_fault": 1.5, "dynamic_fault_hybrid": 1.5}
 
 
 def scenario(stop_time: float):
@@ -139,6 +139,7 @@ def test_the_host_needs_numba_only_with_the_interior_point_solver():
     assert host_needs(replace(online, solver="ipm")) == "numpy, scipy, clarabel and numba"
     assert host_needs(ORFTPCSettings(mpc="online")) == host_needs(replace(online, solver="ipm"))
     assert host_needs(replace(online, mpc="offline", solver="ipm")) == "numpy and scipy"
+    assert host_needs(replace(online, mpc="hybrid")) == "numpy, scipy, clarabel and numba"
     assert host_needs(None) == "numpy and scipy"
 
 
@@ -171,15 +172,16 @@ print(slave.get_outputs()["u"])
 def test_the_controllers_load_with_what_their_model_description_names(exports):
     """The designed controllers unpickle and sample with what the host needs
     (:func:`host_needs`) and nothing else of the package's: the offline one with cvxpy,
-    clarabel, pandas and fmpy unimportable, the online one (ipm) with cvxpy, pandas and fmpy
-    unimportable; with numba blocked too, it fails naming numba."""
+    clarabel, pandas and fmpy unimportable, the online (ipm) and hybrid ones with cvxpy, pandas
+    and fmpy unimportable; with numba blocked too, the online one fails naming numba."""
     def sample(variant: str, *blocked: str) -> subprocess.CompletedProcess:
         fmu = exports[variant, 2] / "ORFTPCController.fmu"
         return subprocess.run([sys.executable, "-c", CHECK, str(fmu), *blocked],
                               capture_output=True, text=True, cwd=ROOT)
 
     for variant, blocked in (("dynamic_fault_offline", ("cvxpy", "clarabel", "pandas", "fmpy")),
-                             ("dynamic_fault", ("cvxpy", "pandas", "fmpy"))):
+                             ("dynamic_fault", ("cvxpy", "pandas", "fmpy")),
+                             ("dynamic_fault_hybrid", ("cvxpy", "pandas", "fmpy"))):
         r = sample(variant, *blocked)
         assert r.returncode == 0, r.stderr
         assert abs(float(r.stdout)) > 0.0
