@@ -128,7 +128,7 @@ class HybridMPC:
     """
 
     def __init__(self, full, states: Sequence, period: int = 100, ratio: float = 1.1,
-                 size: int = 96, tol: float = 1e-2):
+                 size: int = 48, tol: float = 1e-2):
         states = np.atleast_2d(np.asarray(states, float))
         if full.p.mu_d is not None:
             raise SettingError("hybrid MPC: a disturbance row is not homogeneous in the "

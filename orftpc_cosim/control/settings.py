@@ -86,7 +86,7 @@ class ORFTPCSettings:
     hybrid_ratio: float = 1.1
     """... where the reduced problem's penalized cost per ``|x|^2`` exceeds this times the
     last online solve's, and where it relaxes an output limit (method.md 5.4)."""
-    hybrid_size: int = 96
+    hybrid_size: int = 48
     """The most certified solutions the hybrid MPC's library keeps."""
     stroke_limit: float | None = None
     """Suspension stroke limit [m]: ``|x3| <= stroke_limit`` becomes a constraint of the MPC
