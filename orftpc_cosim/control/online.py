@@ -59,6 +59,12 @@ if TYPE_CHECKING:
 CHAINS = {"clarabel": (("clarabel", "clarabel", False),),
           "ipm": (("ipm", "ipm", True), ("ipm-cold", "ipm", False),
                   ("clarabel", "clarabel", False))}
+#: The paths of :data:`CHAINS` (of :data:`~orftpc_cosim.control.solution.SOLVE_PATHS`, the
+#: hybrid MPC's ``"reduced"`` aside).
+ONLINE_PATHS = tuple(p for p in SOLVE_PATHS
+                     if any(p == q for chain in CHAINS.values() for q, _, _ in chain))
+
+
 def solve_chain(solvers: dict, chain: tuple, values: np.ndarray) -> Candidate:
     """Walk ``chain`` (an entry of :data:`CHAINS`): the first final candidate, with the time
     and the iterations of every solve tried. A warm start is skipped where there is no
@@ -187,7 +193,7 @@ class RobustMPC:
         self.counts = dict.fromkeys(STATUS_CODES, 0)
         #: Samples whose gain came from each solve (``"ipm"`` warm-started, ``"ipm-cold"``,
         #: ``"clarabel"``, the last a fallback of ``solver="ipm"``).
-        self.paths = dict.fromkeys(SOLVE_PATHS, 0)
+        self.paths = dict.fromkeys(ONLINE_PATHS, 0)
         #: Samples whose ``u`` the final clipping changed.
         self.clipped = 0
         #: The certified candidate of the last new gain (the scaled problem's) and its
