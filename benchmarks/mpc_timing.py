@@ -14,8 +14,10 @@ certified solutions, the online problem at times), and their closed-loop cost.
    optimum; its distance is printed too). Then the ratios, side by side.
 2. Runs the scenario closed loop with the dynamic-fault observer: online with each solver,
    offline, hybrid; prints the body-acceleration RMS, the quadratic cost and the controller's
-   wall time per sample; then, with the stroke limit on (examples/paper_stroke.toml), the
-   online, hybrid and offline MPC's RMS and per-sample time (median, p95, p99, max).
+   wall time per sample; then, without and with the stroke limit (examples/paper_stroke.toml),
+   the online, hybrid (its full solves within the sample that asks, and in parts of two
+   interior-point steps per sample) and offline MPC's RMS and per-sample time (median, p95,
+   p99, max).
 
 Run: ``python benchmarks/mpc_timing.py``.
 """
@@ -163,17 +165,32 @@ def main() -> None:
           f"{wall['dynamic_fault_clarabel'] / wall['dynamic_fault_ipm']:.2f}, online ipm / "
           f"hybrid = {wall['dynamic_fault_ipm'] / wall['dynamic_fault_hybrid']:.1f}")
 
-    print("\nclosed loop with the stroke limit (examples/paper_stroke.toml), per-sample time [ms]")
-    scn = scenario("dynamic_fault", "dynamic_fault_hybrid", "dynamic_fault_offline", path=STROKE)
-    runs = run_scenario(scn, None, STROKE.parent, progress=False)
-    print(f"{'variant':<24}{'acc RMS':>9}{'defl max':>10}{'median':>9}{'p95':>9}{'p99':>9}"
+    for path in (SCENARIO, STROKE):
+        timing_table(path)
+
+
+def timing_table(path: Path) -> None:
+    """The online, hybrid (full solves within their sample, and in parts of two steps per
+    sample) and offline MPC closed loop on the scenario at ``path``: RMS, peak deflection,
+    per-sample time."""
+    print(f"\nclosed loop, {path.relative_to(ROOT)}: per-sample time [ms]; the hybrid's "
+          "full solves that gave their sample's gain")
+    scn = scenario("dynamic_fault", "dynamic_fault_hybrid", "dynamic_fault_offline", path=path)
+    hybrid = next(v for v in scn.variants if v.name == "dynamic_fault_hybrid")
+    scn.variants.append(replace(hybrid, name="dynamic_fault_hybrid_parts",
+                                settings=replace(hybrid.settings, hybrid_iterations=2)))
+    runs = run_scenario(scn, None, path.parent, progress=False)
+    print(f"{'variant':<28}{'acc RMS':>9}{'defl max':>10}{'median':>9}{'p95':>9}{'p99':>9}"
           f"{'max':>9}  full solves")
     for name, mt in runs.metrics.items():
-        print(f"{name:<24}{mt['body_acc_rms']:9.3f}{mt['susp_defl_max']:10.4f}"
+        paths = mt.get("mpc_solver_paths", {})
+        print(f"{name:<28}{mt['body_acc_rms']:9.3f}{mt['susp_defl_max']:10.4f}"
               + "".join(f"{mt[f'solve_time_{q}_ms']:9.3f}" for q in ("median", "p95", "p99",
                                                                       "max"))
-              + (f"  {sum(v for k, v in mt['mpc_solver_paths'].items() if k != 'reduced')}"
+              + (f"  {sum(v for k, v in paths.items() if k != 'reduced')}"
                  if "hybrid" in name else ""))
+    print("target (issue #23): hybrid median <= 0.3 ms, p99 <= 2 ms, body-acceleration RMS "
+          "within 2% of the online MPC's")
 
 
 if __name__ == "__main__":

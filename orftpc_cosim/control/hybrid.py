@@ -117,18 +117,25 @@ class HybridMPC:
         The library's most entries.
     tol : float
         The reduced solver's relative duality gap.
+    iterations : int
+        With the full MPC's ``solver="ipm"``: a full solve asked for by the period, the ratio
+        or a relaxation runs ``iterations`` interior-point steps per sample, beside the
+        reduced solve that gives the sample's gain, and its solution joins the library when
+        it ends (stopped on the central path: the same solution however the steps are
+        divided); ``0``, or another solver: within the sample that asks. A sample without
+        a reduced point always solves in full at once.
 
     Raises
     ------
     SettingError
         For a disturbance row, ``period < 1``, ``ratio < 1``, ``size`` below the number of
-        states, ``tol`` outside ``(0, 1)``.
+        states, ``tol`` outside ``(0, 1)``, ``iterations < 0``.
     InfeasibleLMIError
         When no state gives a certified solution.
     """
 
     def __init__(self, full, states: Sequence, period: int = 100, ratio: float = 1.1,
-                 size: int = 48, tol: float = 1e-2):
+                 size: int = 48, tol: float = 1e-2, iterations: int = 0):
         states = np.atleast_2d(np.asarray(states, float))
         if full.p.mu_d is not None:
             raise SettingError("hybrid MPC: a disturbance row is not homogeneous in the "
@@ -143,6 +150,13 @@ class HybridMPC:
                                f"{len(states)} design states")
         if not 0 < tol < 1:
             raise SettingError(f"hybrid tol = {tol!r}; expected a number in (0, 1)")
+        if int(iterations) != iterations or iterations < 0:
+            raise SettingError(f"hybrid iterations = {iterations!r}; expected an integer >= 0")
+        #: Interior-point steps per sample of a full solve in progress (0, or a full MPC
+        #: without the compiled ipm: each full solve within the sample that asks for it).
+        self.iterations = int(iterations) if full.fast and full.solver == "ipm" else 0
+        #: The full solve in progress: its state, norm and the ipm's job (or ``None``).
+        self.job: tuple | None = None
         self.full, self.period, self.ratio, self.tol = full, int(period), float(ratio), tol
         p = full.p
         self.nx, self.nu, self.umax, self.min_norm = p.nx, p.nu, p.umax, full.min_norm
@@ -197,13 +211,49 @@ class HybridMPC:
         self.last_full = self.sample
         got = None
         if sol.certified:
-            c, s = self.full.candidate
-            i = self.library.add(c, s, self.sample)
+            i = self._adopt(*self.full.candidate)
             self.lam = np.eye(self.library.count)[i]
-            sigma = 0.0 if c.sigma is None else float(np.maximum(c.sigma, 0.0).sum())
-            self.full_cost = c.gamma + self.rho * sigma  # per |x|^2: the scaled problem's
             got = (np.linalg.solve(np.diag(self.umax), sol.F), sol.gamma, sol.slack)
         return sol, got
+
+    def _adopt(self, c: Candidate, s: float) -> int:
+        """Add a full solve's certified candidate to the library; its index."""
+        i = self.library.add(c, s, self.sample)
+        sigma = 0.0 if c.sigma is None else float(np.maximum(c.sigma, 0.0).sum())
+        self.full_cost = c.gamma + self.rho * sigma  # per |x|^2: the scaled problem's
+        return i
+
+    def _begin(self, x: np.ndarray, warm: bool = True) -> None:
+        """Start the full solve at ``x`` in parts (warm-started where the ipm can)."""
+        ipm = self.full.solvers["ipm"]
+        self.last_full = self.sample
+        self.job = (x, ipm.begin(self.full.parameters(x), warm=warm and ipm.can_warm))
+
+    def _advance(self) -> tuple[int, float]:
+        """:attr:`iterations` more steps of the full solve in progress; where it ends, its
+        certified solution joins the library (the warm start's failure starts it cold, the
+        cold one's ends it). Its steps and time."""
+        t0 = time.perf_counter()
+        x, job = self.job
+        before = job[0].iterations
+        c, job = self.full.solvers["ipm"].advance(job, self.iterations)
+        steps = job[0].iterations - before
+        self.job = (x, job)
+        if c is None:
+            return steps, time.perf_counter() - t0
+        self.job = None
+        sc = float(np.linalg.norm(x))
+        if self.full.certified_gain(c, x / sc, sc) is not None:
+            k = self.library.count
+            i = self._adopt(c, sc)
+            if self.lam.shape[0] == k:  # the warm start keeps its weights, the new one's 0
+                lam = np.zeros(self.library.count)
+                lam[:k] = self.lam
+                lam[i] = 0.0
+                self.lam = lam
+        elif job[1]:
+            self._begin(x, warm=False)
+        return steps, time.perf_counter() - t0
 
     def solve(self, x) -> MPCSolution:
         """The control at state ``x`` (as :meth:`RobustMPC.solve
@@ -223,29 +273,31 @@ class HybridMPC:
         self.sample += 1
         if np.linalg.norm(x) >= self.min_norm:
             lib, k = self.library, self.library.count
-            got = None
-            due = "period" if self.sample - self.last_full >= self.period else ""
-            if not due:
-                lam, got, iters = self._reduce(x, self.lam if self.lam.shape[0] == k
-                                               else np.zeros(0))
-                if got is None:
-                    due = "infeasible"
-                else:
-                    self.lam = lam
-                    lib.used[:k][lam > 1e-6 * lam.max()] = self.sample
-                    status, path, excess = "optimal", "reduced", got[2]
-                    if got[3] > self.ratio * self.full_cost:
-                        due = "ratio"
-                    elif got[2] > 0:
-                        due = "relaxed"
-            if due:
+            lam, got, iters = self._reduce(x, self.lam if self.lam.shape[0] == k
+                                           else np.zeros(0))
+            if got is not None:
+                self.lam = lam
+                lib.used[:k][lam > 1e-6 * lam.max()] = self.sample
+                status, path, excess = "optimal", "reduced", got[2]
+            due = ("infeasible" if got is None
+                   else "period" if self.sample - self.last_full >= self.period
+                   else "ratio" if got[3] > self.ratio * self.full_cost
+                   else "relaxed" if got[2] > 0 else "")
+            sliced = self.iterations and due != "infeasible"
+            if due and not (sliced and self.job is not None):
                 self.triggers[due] += 1
-                sol, new = self._full(x)
-                iters, solver_time = iters + sol.iterations, sol.solver_time
-                if new is not None:
-                    got, status, path, excess = new, sol.status, sol.path, sol.slack
-                elif got is None:
-                    status = sol.status
+                if sliced:
+                    self._begin(x)
+                else:
+                    sol, new = self._full(x)
+                    iters, solver_time = iters + sol.iterations, sol.solver_time
+                    if new is not None:
+                        got, status, path, excess = new, sol.status, sol.path, sol.slack
+                    elif got is None:
+                        status = sol.status
+            if self.job is not None and (sliced or not due):
+                steps, spent = self._advance()
+                iters, solver_time = iters + steps, solver_time + spent
             if got is not None:
                 certified = True
                 self.F = np.diag(self.umax) @ got[0]

@@ -833,8 +833,8 @@ def iterate(c, G, h, nl, bn, st, Gs, x, s, z, feas_tol, dual_tol, gap_rel, gap_a
              min_step, max_cond, center):
     """The predictor-corrector iteration of the module docstring from ``(x, s, z)``, ``s``
     and ``z`` inside the cone: ``(code, iterations, x, s, z, gap, residual)``, the code an
-    index of :data:`~orftpc_cosim.control.ipm.IPM_STATUSES`, the point the best iterate when
-    not solved.
+    index of :data:`~orftpc_cosim.control.ipm.IPM_STATUSES`; the point the last iterate after
+    ``max_iter`` steps (``"paused"``), the best one where a step failed (``"stall"``).
 
     Parameters
     ----------
@@ -889,8 +889,8 @@ def iterate(c, G, h, nl, bn, st, Gs, x, s, z, feas_tol, dual_tol, gap_rel, gap_a
         hz = h @ z
         if hz < 0.0 and np.sqrt(Gz @ Gz) <= feas_tol * -hz:
             return 1, k, x, s, z, gap, res
-        if k == max_iter:
-            break
+        if k == max_iter:  # paused: the last point, to go on from (InteriorPoint.advance)
+            return 3, k, x, s, z, gap, res
         # ----- one predictor-corrector step
         d = np.sqrt(s[:nl] / z[:nl])
         laml = np.sqrt(s[:nl] * z[:nl])
@@ -1012,7 +1012,7 @@ def shifted(v, nl, bn, t):
     return _add_identity(v, nl, bn, blocks(nl, bn)[0], t)
 
 #: Statuses of :meth:`InteriorPoint.solve`, by the compiled iteration's code.
-IPM_STATUSES = ("solved", "infeasible", "stall")
+IPM_STATUSES = ("solved", "infeasible", "stall", "paused")
 
 
 @dataclass
@@ -1022,9 +1022,10 @@ class IPMResult:
     Attributes
     ----------
     x : ndarray
-        Primal solution (the best iterate when not solved).
+        Primal solution (not solved: the last iterate at the step limit, the best where a
+        step failed).
     status : str
-        One of :data:`IPM_STATUSES`.
+        ``"solved"``, ``"infeasible"`` or ``"stall"`` (:data:`IPM_STATUSES`).
     iterations : int
         Newton steps taken.
     gap : float
@@ -1160,6 +1161,20 @@ class InteriorPoint:
         warm : bool
             Start from the previous solution.
         """
+        run = self.begin(G, h, warm)
+        return run if isinstance(run, IPMResult) else self.advance(run, self.max_iter)
+
+    def begin(self, G: np.ndarray, h: np.ndarray, warm: bool = True) -> IPMRun | IPMResult:
+        """A solve of :meth:`solve`'s arguments to carry out in parts (:meth:`advance`), or
+        its result where it cannot start (``"stall"``: a rank-deficient ``G``).
+
+        Parameters
+        ----------
+        G, h : ndarray
+            Constraint data.
+        warm : bool
+            Start from the previous solution.
+        """
         G = np.ascontiguousarray(G, dtype=float)
         h = np.ascontiguousarray(h, dtype=float)
         if G.shape != (self.m, self.c.size) or h.shape != (self.m,):
@@ -1174,14 +1189,60 @@ class InteriorPoint:
                 x, s, z = cold_start(self.c, G, h, nl, bn)
             except np.linalg.LinAlgError:  # a rank-deficient G
                 return IPMResult(np.zeros_like(self.c), "stall", 0, np.inf, np.inf)
-        st, Gs = self._sparsity(G)
+        return IPMRun(G, h, *self._sparsity(G), x.copy(), s, z)
+
+    def advance(self, run: IPMRun, iterations: int) -> IPMResult | None:
+        """At most ``iterations`` more steps of ``run`` (:meth:`begin`): its result where it
+        ended (solved, infeasible, or ``"stall"`` at :attr:`max_iter` steps in all, with the
+        last point, or at a failed step, with the best), else ``None``, the run's point
+        advanced. Stopped on the central path
+        (``center > 0``), the solution does not depend on how the steps were divided.
+
+        Parameters
+        ----------
+        run : IPMRun
+            The solve in progress.
+        iterations : int
+            The most steps now.
+        """
+        n = max(0, min(int(iterations), self.max_iter - run.iterations))
         code, k, x, s, z, gap, res = iterate(
-            self.c, G, h, nl, bn, st, Gs, x.copy(), s, z, self.feas_tol, self.dual_tol,
-            self.gap_rel, self.gap_abs, self.max_iter, self.min_step, self.max_cond,
-            self.center)
-        status = IPM_STATUSES[code]
+            self.c, run.G, run.h, self.nl, self.sizes, run.st, run.Gs, run.x, run.s, run.z,
+            self.feas_tol, self.dual_tol, self.gap_rel, self.gap_abs, n, self.min_step,
+            self.max_cond, self.center)
+        run.iterations += int(k)
+        if code == 3 and run.iterations < self.max_iter:
+            run.x, run.s, run.z = x, s, z
+            return None
+        status = "stall" if code == 3 else IPM_STATUSES[code]
         self.warm = (x, s, z) if status == "solved" else None
-        return IPMResult(x, status, int(k), float(gap), float(res))
+        return IPMResult(x, status, run.iterations, float(gap), float(res))
+
+
+@dataclass
+class IPMRun:
+    """A solve in progress (:meth:`InteriorPoint.begin`).
+
+    Attributes
+    ----------
+    G, h : ndarray
+        Its data.
+    st, Gs : tuple
+        ``G``'s structure (:func:`structure`, :func:`csr`).
+    x, s, z : ndarray
+        Its point.
+    iterations : int
+        The steps taken.
+    """
+
+    G: np.ndarray
+    h: np.ndarray
+    st: tuple
+    Gs: tuple
+    x: np.ndarray
+    s: np.ndarray
+    z: np.ndarray
+    iterations: int = 0
 
 
 #: Centrality at which the online ipm stops: the point on the central path whose gap is
@@ -1268,9 +1329,46 @@ class InteriorPointSolver:
             Start from the last solution.
         """
         t0 = time.perf_counter()
-        if self._data is None or not np.array_equal(self._data[0], values):
-            self._data = (np.array(values), *self.data(values))
-        _, G, h = self._data
-        r = self.ipm.solve(G, h, warm=bool(warm))
+        r = self.ipm.solve(*self._at(values), warm=bool(warm))
         return self.layout.candidate(r.x, r.status, time.perf_counter() - t0, r.iterations,
                                      "ipm" if warm else "ipm-cold")
+
+    def _at(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``G`` and ``h`` at the parameter values, kept for the next call with the same."""
+        if self._data is None or not np.array_equal(self._data[0], values):
+            self._data = (np.array(values), *self.data(values))
+        return self._data[1], self._data[2]
+
+    def begin(self, values: np.ndarray, warm: bool = True) -> tuple:
+        """:meth:`solve` to carry out in parts (:meth:`advance`): the run.
+
+        Parameters
+        ----------
+        values : ndarray
+            The program's parameter values, concatenated.
+        warm : bool
+            Start from the last solution.
+        """
+        t0 = time.perf_counter()
+        run = self.ipm.begin(*self._at(values), warm=bool(warm))
+        return run, bool(warm), time.perf_counter() - t0
+
+    def advance(self, job: tuple, iterations: int) -> tuple[Candidate | None, tuple]:
+        """At most ``iterations`` more steps of ``job`` (:meth:`begin`): the candidate where
+        the solve ended, else ``None``; and the job.
+
+        Parameters
+        ----------
+        job : tuple
+            From :meth:`begin` or the last :meth:`advance`.
+        iterations : int
+            The most steps now.
+        """
+        t0 = time.perf_counter()
+        run, warm, spent = job
+        r = run if isinstance(run, IPMResult) else self.ipm.advance(run, iterations)
+        spent += time.perf_counter() - t0
+        if r is None:
+            return None, (run, warm, spent)
+        return self.layout.candidate(r.x, r.status, spent, r.iterations,
+                                     "ipm" if warm else "ipm-cold"), (r, warm, spent)

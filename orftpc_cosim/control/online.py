@@ -20,9 +20,9 @@ parameter (:mod:`~orftpc_cosim.control.program`), and the online solvers of its 
 data (:class:`~orftpc_cosim.control.ipm.InteriorPointSolver`,
 :class:`~orftpc_cosim.compiled.ClarabelSolver`; ``fast=False`` calls ``Problem.solve``
 instead, for comparison). One sample, here: scale, walk the fallback chain (data,
-:data:`CHAINS`), certify, update the gain. The offline mode of method.md 5.3 is
-:mod:`orftpc_cosim.control.offline`. State normalization is the caller's: the controller
-hands this class the normalized model.
+:data:`CHAINS`), certify, update the gain. Offline and hybrid modes (method.md 5.3, 5.4):
+:mod:`~orftpc_cosim.control.offline`, :mod:`~orftpc_cosim.control.hybrid`. The caller
+normalizes the state (the controller hands this class the normalized model).
 """
 
 from __future__ import annotations
@@ -59,8 +59,7 @@ if TYPE_CHECKING:
 CHAINS = {"clarabel": (("clarabel", "clarabel", False),),
           "ipm": (("ipm", "ipm", True), ("ipm-cold", "ipm", False),
                   ("clarabel", "clarabel", False))}
-#: The paths of :data:`CHAINS` (of :data:`~orftpc_cosim.control.solution.SOLVE_PATHS`, the
-#: hybrid MPC's ``"reduced"`` aside).
+#: The paths of :data:`CHAINS` (:data:`~orftpc_cosim.control.solution.SOLVE_PATHS` but one).
 ONLINE_PATHS = tuple(p for p in SOLVE_PATHS
                      if any(p == q for chain in CHAINS.values() for q, _, _ in chain))
 
@@ -145,10 +144,8 @@ class RobustMPC:
         itself is no solution: ``gamma`` grows without bound towards it. ``False``: the hard
         problem, whose failure keeps the last gain.
     slack_weight : float
-        The penalty ``rho`` of the slack (the outputs normalized by their limits; the same for
-        the scaled and the unscaled problem). The default, 1e6, is above the multiplier of
-        every hard-feasible sample measured (1e5 is not, at the states of
-        tests/unit/test_output_constraints.py).
+        The slack's penalty ``rho`` (outputs normalized by their limits): 1e6 is above the
+        multiplier of every hard-feasible sample measured (tests/unit/test_output_constraints).
     performance : sequence of (C_p, D_p), optional
         A performance output ``z_p = C_p x + D_p u`` per vertex (or one for all), whose
         ``|z_p|^2`` the stage cost adds (:mod:`~orftpc_cosim.control.lmi`).
@@ -273,8 +270,26 @@ class RobustMPC:
                                      "degenerate (method.md 5.2)")
         return self.program.design(xn, sc, inside, self.strict if strict is None else strict)
 
-    def _certified_gain(self, c: Candidate, d: np.ndarray, sc: float) -> np.ndarray | None:
-        """``Y X^-1`` of a candidate that passes the certificate check, else ``None``."""
+    def parameters(self, x: np.ndarray) -> np.ndarray:
+        """The program's parameter values at state ``x`` (:meth:`design`): ``x / |x|``,
+        ``|x|``, ``1 / |x|``, the output bounds.
+
+        Parameters
+        ----------
+        x : ndarray
+            State, ``|x| > 0``.
+        """
+        sc = float(np.linalg.norm(x))
+        return np.r_[x / sc, sc, 1.0 / sc, output_bounds(self.p, sc, self.strict)]
+
+    def certified_gain(self, c: Candidate, d: np.ndarray, sc: float) -> np.ndarray | None:
+        """``Y X^-1`` of a candidate where it passes the certificate check, else ``None``.
+
+        Parameters
+        ----------
+        c, d, sc
+            The candidate, the unit state and the norm of the state it was solved at.
+        """
         if c.outcome not in ("solved", "inaccurate") or c.X is None \
                 or not np.all(np.isfinite(c.X)):
             return None
@@ -308,12 +323,11 @@ class RobustMPC:
         sc = float(np.linalg.norm(xn))
         status, certified, solver_time, iters, excess, path = "skipped", False, 0.0, 0, 0.0, ""
         if sc >= self.min_norm:
-            bounds = output_bounds(self.p, sc, self.strict)
-            values = np.r_[xn / sc, sc, 1.0 / sc, bounds]
+            values = self.parameters(xn)
             c = solve_chain(self.solvers, self.chain, values) if self.fast else \
-                self.program.solve_naive(xn / sc, sc, bounds)
+                self.program.solve_naive(xn / sc, sc, values[self.nx + 2:])
             solver_time, iters = c.solver_time, c.iterations
-            Fn = self._certified_gain(c, xn / sc, sc)
+            Fn = self.certified_gain(c, xn / sc, sc)
             if Fn is not None:
                 certified, path = True, c.path
                 self.F = np.diag(self.umax) @ Fn

@@ -88,6 +88,9 @@ class ORFTPCSettings:
     last online solve's, and where it relaxes an output limit (method.md 5.4)."""
     hybrid_size: int = 48
     """The most certified solutions the hybrid MPC's library keeps."""
+    hybrid_iterations: int = 0
+    """Interior-point steps per sample of a full solve in progress, beside the reduced solve
+    (``solver = "ipm"``); 0: each full solve within the sample that asks for it."""
     stroke_limit: float | None = None
     """Suspension stroke limit [m]: ``|x3| <= stroke_limit`` becomes a constraint of the MPC
     (Kothare's output constraint), beside the actuator limit; ``None``: none."""
@@ -177,6 +180,8 @@ class ORFTPCSettings:
              "an integer in [1, 1000000]")
         need("hybrid_ratio", _finite(self.hybrid_ratio) and 1 <= self.hybrid_ratio <= LARGEST,
              f"a number in [1, {LARGEST:g}]")
+        need("hybrid_iterations", _integer(self.hybrid_iterations)
+             and 0 <= self.hybrid_iterations <= 1000, "an integer in [0, 1000]")
         levels = self.offline_levels if self.mpc == "hybrid" and _integer(self.offline_levels) \
             else 1
         need("hybrid_size", _integer(self.hybrid_size) and levels <= self.hybrid_size <= 10000,

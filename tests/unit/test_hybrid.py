@@ -119,6 +119,7 @@ def test_the_library_replaces_the_entry_unused_for_longest():
     (dict(ratio=0.5), "hybrid ratio = 0.5; expected a number >= 1"),
     (dict(size=3), "hybrid size = 3; expected an integer >= the 5 design states"),
     (dict(tol=2.0), "hybrid tol = 2.0; expected a number in (0, 1)"),
+    (dict(iterations=-1), "hybrid iterations = -1; expected an integer >= 0"),
 ])
 def test_bad_arguments_name_what_is_wrong(kwargs, expected):
     with pytest.raises(SettingError, match=expected.replace("(", r"\(").replace(")", r"\)")):
@@ -139,11 +140,31 @@ def test_a_disturbance_row_is_refused():
 
 
 def test_settings_need_the_offline_state_and_sane_hybrid_values():
-    s = ORFTPCSettings(mpc="hybrid", hybrid_period=0, hybrid_ratio=0.9, hybrid_size=5)
+    s = ORFTPCSettings(mpc="hybrid", hybrid_period=0, hybrid_ratio=0.9, hybrid_size=5,
+                       hybrid_iterations=-1)
     problems = "\n".join(s.problems())
     assert "offline_state = None is invalid; expected 4 finite numbers, not all zero " \
            "(required with mpc = 'hybrid')" in problems
     assert "hybrid_period = 0 is invalid; expected an integer in [1, 1000000]" in problems
     assert "hybrid_ratio = 0.9 is invalid" in problems
     assert "hybrid_size = 5 is invalid; expected an integer in [20, 10000]" in problems
+    assert "hybrid_iterations = -1 is invalid; expected an integer in [0, 1000]" in problems
     assert not ORFTPCSettings(hybrid_size=5).problems()  # only checked against the levels
+
+
+def test_a_full_solve_in_parts_joins_the_library_as_the_full_solve_would():
+    """``iterations = 3``: a full solve the ratio, the period or a relaxation asks for runs
+    three interior-point steps per sample beside the reduced solve, which gives the sample's
+    gain; the entry it adds is the full online MPC's solution at the state it was started
+    at (the central path's point, however its steps were divided)."""
+    h = HybridMPC(full_mpc(False), geometric_states(X1, 10, 0.7), size=24, iterations=3)
+    ref = full_mpc(False)
+    pending, count, checked, reduced = None, h.library.count, 0, 0
+    for x, sol, _ in closed_loop(h, 40):
+        reduced += sol.path == "reduced"
+        if h.library.count > count and sol.path == "reduced":  # a job ended this sample
+            want = ref.solve(pending if pending is not None else x)
+            assert h.library.gamma[h.library.count - 1] == pytest.approx(want.gamma, rel=1e-6)
+            checked += 1
+        count, pending = h.library.count, (h.job[0] if h.job is not None else None)
+    assert checked >= 2 and reduced >= 36

@@ -441,3 +441,28 @@ def test_the_modified_cholesky_factor_drops_only_vanishing_pivots():
     b, x = S @ rng.normal(size=5), np.empty(5)
     k.cho_solve(L, b, x)
     np.testing.assert_allclose(S @ x, b, atol=1e-8 * np.abs(b).max())
+
+
+@pytest.mark.parametrize("warm", [False, True])
+def test_a_solve_in_parts_is_the_solve(warm):
+    """``begin`` and ``advance`` by two steps at a time end at the point ``solve`` reaches in
+    one go (stopped on the central path: how the steps are divided does not matter), with
+    the same number of steps in all, cold and warm-started."""
+    verts = quarter_car_vertices()
+    xs = trajectory(verts)
+    one = RobustMPC(verts, 115.0 * np.eye(4), np.array([[15.0]]), 1.0, solver="ipm")
+    parts = RobustMPC(verts, 115.0 * np.eye(4), np.array([[15.0]]), 1.0, solver="ipm")
+    for mpc in (one, parts):
+        mpc.solve(xs[0])  # the warm start's point
+    values = one.parameters(xs[5])
+    ref = one.solvers["ipm"].solve(values, warm=warm)
+    job, advances = parts.solvers["ipm"].begin(values, warm=warm), 0
+    while True:
+        c, job = parts.solvers["ipm"].advance(job, 2)
+        advances += 1
+        if c is not None:
+            break
+    assert c.outcome == ref.outcome == "solved" and c.path == ref.path
+    assert c.iterations == ref.iterations and advances == -(-ref.iterations // 2)
+    assert c.gamma == pytest.approx(ref.gamma, rel=1e-7)
+    np.testing.assert_allclose(c.X, ref.X, rtol=1e-6, atol=1e-9 * np.abs(ref.X).max())
