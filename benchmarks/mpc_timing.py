@@ -105,9 +105,9 @@ def main() -> None:
           "against the interior-point method run cold to a 1e-10 gap")
     print(f"{'lyapunov':<21}{'mode':<16}{'median ms':>10}{'p95 ms':>9}{'p99 ms':>9}"
           f"{'max ms':>9}{'iters':>6}{'gamma err med':>15}{'max':>10}")
-    med, p95 = {}, {}
+    med, p95, refs = {}, {}, {}
     for lyap in ("parameter-dependent", "common"):
-        ref = reference_gammas(verts, Q, R, lyap, xs)
+        ref = refs[lyap] = reference_gammas(verts, Q, R, lyap, xs)
         for mode in MODES:
             states = geometric_states(np.asarray(off_settings.offline_state) / Sx,
                                       off_settings.offline_levels, off_settings.offline_ratio)
@@ -140,6 +140,11 @@ def main() -> None:
               f"ipm central / gap-stop = {med[(lyap, 'ipm')] / med[(lyap, 'ipm gap-stop')]:.2f}"
               f" (p95 {p95[(lyap, 'ipm')] / p95[(lyap, 'ipm gap-stop')]:.2f}), ipm / hybrid = "
               f"{med[(lyap, 'ipm')] / med[(lyap, 'hybrid')]:.1f}")
+    ratio = refs["common"] / refs["parameter-dependent"]
+    ratio = ratio[np.isfinite(ratio)]
+    print(f"common / parameter-dependent: gamma (both accurate) median {np.median(ratio):.5f}, "
+          f"max {np.max(ratio):.4f}; ipm median time "
+          f"{med[('common', 'ipm')] / med[('parameter-dependent', 'ipm')]:.2f}")
     print("targets (issue #11): parameter-dependent ipm median <= 3 ms, p95 < 10 ms; common "
           "median <= 1 ms; (issue #23) hybrid median <= 0.3 ms, p99 <= 2 ms")
 
