@@ -177,7 +177,8 @@ class HybridMPC:
         self.counts = dict.fromkeys(STATUS_CODES, 0)
         self.paths = {"reduced": 0, **full.paths}
         self.clipped, self.sample, self.last_full = 0, 0, -self.period
-        #: Why each full solve ran: its period, no certified reduced point, the ratio.
+        #: Why each full solve ran (or, in parts, started): its period, no certified reduced
+        #: point, the ratio, a relaxed output limit.
         self.triggers = {"period": 0, "infeasible": 0, "ratio": 0, "relaxed": 0}
 
     def _certified(self, x: np.ndarray, lam: np.ndarray) -> tuple | None:
