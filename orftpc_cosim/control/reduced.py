@@ -11,7 +11,7 @@ Over a library of ``K`` certified solutions (:mod:`~orftpc_cosim.control.hybrid`
     S_r(\lambda) = \sum_i \lambda_i M_{r,i} - x x^T \succ 0 \;\; \forall r
 
 (``[1, x^T; x, M_r] \succeq 0`` is ``M_r - x x^T \succeq 0`` by its Schur complement; without
-soft outputs ``sigma`` is absent and ``W lambda <= 1``). The barrier method (Boyd &
+soft outputs ``sigma`` is absent and ``W^T lambda <= 1``). The barrier method (Boyd &
 Vandenberghe 2004, 11.3) minimizes ``t f + phi`` for increasing ``t``, with
 ``phi = -sum log lambda - sum log sigma - sum log(1 - U lambda) - sum log(1 + sigma - W lambda)
 - sum_r log det S_r``, until the duality gap bound ``m / t`` (``m`` the barrier's degree) is
@@ -24,8 +24,8 @@ below ``tol`` times the cost. Its Hessian is diagonal plus low rank: ``1 / lambd
 Any strictly feasible point is a certified answer (the module docstring of
 :mod:`~orftpc_cosim.control.hybrid`): the solver only makes it a good one. It starts from the
 best of a few directions (the previous ``lambda``, each library entry alone, their mean),
-scaled into the interior; where none is feasible the problem is reported infeasible (the
-hybrid MPC then solves the full problem).
+scaled into the interior; where none of them can be, it reports no point (the problem may
+still have one: the hybrid MPC then solves the full problem, which is always safe).
 """
 
 from __future__ import annotations
