@@ -159,7 +159,7 @@ class HybridMPC:
         self.job: tuple | None = None
         self.full, self.period, self.ratio, self.tol = full, int(period), float(ratio), tol
         p = full.p
-        self.nx, self.nu, self.umax, self.min_norm = p.nx, p.nu, p.umax, full.min_norm
+        self.nx, self.umax, self.min_norm = p.nx, p.umax, full.min_norm
         self.soft = bool(p.nz and p.soft)
         self.rho = p.slack_weight
         self.library = Library(int(size), p.nx, p.nu, p.nz, 1 if p.common else len(p.A))

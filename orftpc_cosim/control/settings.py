@@ -72,8 +72,8 @@ class ORFTPCSettings:
     mpc: str = "online"
     """``"online"`` (method.md 5.2, one LMI solve per sample), ``"offline"`` (5.3, Wan &
     Kothare's nested ellipsoids: the real-time mode) or ``"hybrid"`` (5.4: a reduced problem
-    over a library of certified online solutions every sample, the online problem every
-    ``hybrid_period`` samples)."""
+    over a library of certified online solutions every sample, the online problem at least
+    every ``hybrid_period`` samples)."""
     offline_state: list[float] | None = None
     """Outermost state of the offline levels [SI units]; required with ``mpc = "offline"`` and
     ``"hybrid"`` (whose library starts with the solutions at the offline levels' states)."""

@@ -80,10 +80,12 @@ def test_every_reduced_gain_passes_the_full_problems_certificate(hybrid):
 def test_the_reduced_cost_bound_is_never_below_the_full_optimum(hybrid):
     """A combination is one feasible point of the full problem at the state: its cost bound
     is at least the full online MPC's optimum there (to the latter's tightening)."""
-    full = full_mpc(hybrid.soft)
+    full, checked = full_mpc(hybrid.soft), 0
     for x, sol, _ in closed_loop(hybrid, 30):
         if sol.path == "reduced":
             assert sol.gamma >= full.solve(x).gamma * (1 - 1e-3)
+            checked += 1
+    assert checked >= 20
 
 
 def test_with_period_one_it_is_the_full_online_mpc():
