@@ -169,5 +169,13 @@ class ORFTPCController(PythonSlave):
         """The outputs of the last sample (held until the next)."""
         return dict(self._out)
 
+    def terminate(self) -> None:
+        """Wait for what the MPC runs between samples (the hybrid MPC's worker looking
+        ahead, :meth:`~orftpc_cosim.control.hybrid.HybridMPC.wait`), so that nothing of it
+        outlives the run."""
+        wait = getattr(self.controller.mpc, "wait", None)
+        if wait is not None:
+            wait()
+
     def do_step(self, t: float, h: float) -> None:
         """Nothing to advance: the observer advances at the next sample."""

@@ -33,12 +33,22 @@ times the last full solve's (there the library lacks the state's direction), and
 the reduced solution relaxes an output limit (soft outputs: the full problem's least
 penalized relaxation is worth its time). Its gain is then the full solve's, and the next
 reduced solve starts from it alone.
+
+Ahead (``ahead=True``): the full solves leave the sample. After each sample's gain, a worker
+thread looks one sample ahead, at the state extrapolated from the last two,
+``x_{k+1} ~ 2 x_k - x_{k-1}``: it solves the reduced problem there, decides as above whether
+a full solve is due, and runs it, its solution joining the library. The next sample waits
+for the worker before its own reduced solve, whose gain it takes (in full only where the
+reduced problem has no point). The worker runs while the plant moves between samples; what
+it computes depends on the states alone, never on when it ran, so a run ahead is the same
+to the last bit whether the worker kept pace or the sample waited for it (tested).
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 
@@ -124,18 +134,22 @@ class HybridMPC:
         it ends (stopped on the central path: the same solution however the steps are
         divided); ``0``, or another solver: within the sample that asks. A sample without
         a reduced point always solves in full at once.
+    ahead : bool
+        Decide and run the full solves one sample ahead on a worker thread, at the
+        extrapolated next state (module docstring); not with ``iterations``.
 
     Raises
     ------
     SettingError
         For a disturbance row, ``period < 1``, ``ratio < 1``, ``size`` below the number of
-        states, ``tol`` outside ``(0, 1)``, ``iterations < 0``.
+        states, ``tol`` outside ``(0, 1)``, ``iterations < 0``, ``ahead`` with
+        ``iterations``.
     InfeasibleLMIError
         When no state gives a certified solution.
     """
 
     def __init__(self, full, states: Sequence, period: int = 100, ratio: float = 1.1,
-                 size: int = 48, tol: float = 1e-2, iterations: int = 0):
+                 size: int = 48, tol: float = 1e-2, iterations: int = 0, ahead: bool = False):
         states = np.atleast_2d(np.asarray(states, float))
         if full.p.mu_d is not None:
             raise SettingError("hybrid MPC: a disturbance row is not homogeneous in the "
@@ -152,6 +166,9 @@ class HybridMPC:
             raise SettingError(f"hybrid tol = {tol!r}; expected a number in (0, 1)")
         if int(iterations) != iterations or iterations < 0:
             raise SettingError(f"hybrid iterations = {iterations!r}; expected an integer >= 0")
+        if ahead and iterations:
+            raise SettingError(f"hybrid ahead with iterations = {iterations!r}; expected "
+                               "iterations = 0 (the full solves run ahead, or in parts)")
         #: Interior-point steps per sample of a full solve in progress (0, or a full MPC
         #: without the compiled ipm: each full solve within the sample that asks for it).
         self.iterations = int(iterations) if full.fast and full.solver == "ipm" else 0
@@ -180,6 +197,46 @@ class HybridMPC:
         #: Why each full solve ran (or, in parts, started): its period, no certified reduced
         #: point, the ratio, a relaxed output limit.
         self.triggers = {"period": 0, "infeasible": 0, "ratio": 0, "relaxed": 0}
+        self.ahead = bool(ahead)
+        #: The worker looking ahead (started at the first sample), its job in progress and
+        #: the last sample's state.
+        self._worker: ThreadPoolExecutor | None = None
+        self._pending: Future | None = None
+        self._previous: np.ndarray | None = None
+
+    def __getstate__(self) -> dict:
+        """A copy without the worker thread (a copy starts its own), after its job."""
+        self.wait()
+        return {**self.__dict__, "_worker": None, "_pending": None}
+
+    def wait(self) -> float:
+        """Wait for the job of the worker looking ahead, if any; its solver time [s]."""
+        if self._pending is None:
+            return 0.0
+        pending, self._pending = self._pending, None
+        return pending.result()
+
+    def _due(self, got: tuple | None, sample: int) -> str:
+        """Why a full solve is due at ``sample`` where the reduced solve gave ``got`` (as
+        :meth:`_certified`): ``""`` where none is."""
+        return ("infeasible" if got is None
+                else "period" if sample - self.last_full >= self.period
+                else "ratio" if got[3] > self.ratio * self.full_cost
+                else "relaxed" if got[2] > 0 else "")
+
+    def _look_ahead(self, x: np.ndarray) -> float:
+        """The worker's job at the extrapolated next state ``x``: its reduced solve, and the
+        full solve where one is due (as :meth:`_full`, for the next sample); its solver
+        time [s]."""
+        if np.linalg.norm(x) < self.min_norm:
+            return 0.0
+        k = self.library.count
+        _, got, _ = self._reduce(x, self.lam if self.lam.shape[0] == k else np.zeros(0))
+        due = self._due(got, self.sample + 1)
+        if not due:
+            return 0.0
+        self.triggers[due] += 1
+        return self._full(x, self.sample + 1)[0].solver_time
 
     def _certified(self, x: np.ndarray, lam: np.ndarray) -> tuple | None:
         """Where the per-sample checks of ``lam`` hold
@@ -205,21 +262,21 @@ class HybridMPC:
                                              self.rho, self.soft, warm, self.tol, MAX_STEPS)
         return lam, self._certified(x, lam) if found else None, steps
 
-    def _full(self, x: np.ndarray) -> tuple:
-        """The full online solve at ``x``; where certified its solution joins the library
-        and the next reduced solve starts from it alone."""
+    def _full(self, x: np.ndarray, sample: int) -> tuple:
+        """The full online solve at ``x`` for ``sample``; where certified its solution joins
+        the library and the next reduced solve starts from it alone."""
         sol = self.full.solve(x)
-        self.last_full = self.sample
+        self.last_full = sample
         got = None
         if sol.certified:
-            i = self._adopt(*self.full.candidate)
+            i = self._adopt(*self.full.candidate, sample)
             self.lam = np.eye(self.library.count)[i]
             got = (np.linalg.solve(np.diag(self.umax), sol.F), sol.gamma, sol.slack)
         return sol, got
 
-    def _adopt(self, c: Candidate, s: float) -> int:
-        """Add a full solve's certified candidate to the library; its index."""
-        i = self.library.add(c, s, self.sample)
+    def _adopt(self, c: Candidate, s: float, sample: int) -> int:
+        """Add a full solve's certified candidate to the library at ``sample``; its index."""
+        i = self.library.add(c, s, sample)
         sigma = 0.0 if c.sigma is None else float(np.maximum(c.sigma, 0.0).sum())
         self.full_cost = c.gamma + self.rho * sigma  # per |x|^2: the scaled problem's
         return i
@@ -246,7 +303,7 @@ class HybridMPC:
         sc = float(np.linalg.norm(x))
         if self.full.certified_gain(c, x / sc, sc) is not None:
             k = self.library.count
-            i = self._adopt(c, sc)
+            i = self._adopt(c, sc, self.sample)
             if self.lam.shape[0] == k:  # the warm start keeps its weights, the new one's 0
                 lam = np.zeros(self.library.count)
                 lam[:k] = self.lam
@@ -271,6 +328,7 @@ class HybridMPC:
         t0 = time.perf_counter()
         x = np.asarray(x, float).reshape(self.nx)
         status, certified, excess, path, iters, solver_time = "skipped", False, 0.0, "", 0, 0.0
+        self.wait()
         self.sample += 1
         if np.linalg.norm(x) >= self.min_norm:
             lib, k = self.library, self.library.count
@@ -280,17 +338,17 @@ class HybridMPC:
                 self.lam = lam
                 lib.used[:k][lam > 1e-6 * lam.max()] = self.sample
                 status, path, excess = "optimal", "reduced", got[2]
-            due = ("infeasible" if got is None
-                   else "period" if self.sample - self.last_full >= self.period
-                   else "ratio" if got[3] > self.ratio * self.full_cost
-                   else "relaxed" if got[2] > 0 else "")
+            if self.ahead:  # the worker decided for this sample, but where it has no point
+                due = "" if got is not None else "infeasible"
+            else:
+                due = self._due(got, self.sample)
             sliced = self.iterations and due != "infeasible"
             if due and not (sliced and self.job is not None):
                 self.triggers[due] += 1
                 if sliced:
                     self._begin(x)
                 else:
-                    sol, new = self._full(x)
+                    sol, new = self._full(x, self.sample)
                     iters, solver_time = iters + sol.iterations, sol.solver_time
                     if new is not None:
                         got, status, path, excess = new, sol.status, sol.path, sol.slack
@@ -310,6 +368,12 @@ class HybridMPC:
         u = np.clip(raw, -self.umax, self.umax)
         clipped = bool(np.any(u != raw))
         self.clipped += clipped
+        if self.ahead:
+            ahead = x if self._previous is None else 2.0 * x - self._previous
+            self._previous = x
+            if self._worker is None:
+                self._worker = ThreadPoolExecutor(1, thread_name_prefix="hybrid-ahead")
+            self._pending = self._worker.submit(self._look_ahead, ahead)
         return MPCSolution(u=u, F=self.F.copy(), gamma=self.gamma, status=status,
                            solve_time=time.perf_counter() - t0, solver_time=solver_time,
                            iterations=iters, certified=certified, slack=excess, path=path,

@@ -251,5 +251,5 @@ def design_controller(model: LPVModel, settings: ORFTPCSettings) -> ORFTPC:
             x1 = np.linalg.solve(n.Sx, np.asarray(s.offline_state, float))
             mpc = HybridMPC(mpc, geometric_states(x1, s.offline_levels, s.offline_ratio),
                             period=s.hybrid_period, ratio=s.hybrid_ratio, size=s.hybrid_size,
-                            iterations=s.hybrid_iterations)
+                            iterations=s.hybrid_iterations, ahead=s.hybrid_ahead)
     return ORFTPC(n, observer, mpc, s, record)

@@ -91,6 +91,10 @@ class ORFTPCSettings:
     hybrid_iterations: int = 0
     """Interior-point steps per sample of a full solve in progress, beside the reduced solve
     (``solver = "ipm"``); 0: each full solve within the sample that asks for it."""
+    hybrid_ahead: bool = False
+    """The hybrid MPC decides and runs its full solves one sample ahead, on a worker thread
+    between samples, at the state extrapolated from the last two (method.md 5.4): each
+    sample's gain the reduced problem's; the same run, to the bit, however fast the worker."""
     stroke_limit: float | None = None
     """Suspension stroke limit [m]: ``|x3| <= stroke_limit`` becomes a constraint of the MPC
     (Kothare's output constraint), beside the actuator limit; ``None``: none."""
@@ -182,6 +186,12 @@ class ORFTPCSettings:
              f"a number in [1, {LARGEST:g}]")
         need("hybrid_iterations", _integer(self.hybrid_iterations)
              and 0 <= self.hybrid_iterations <= 1000, "an integer in [0, 1000]")
+        need("hybrid_ahead", isinstance(self.hybrid_ahead, bool), "true or false")
+        if self.hybrid_ahead is True and _integer(self.hybrid_iterations) \
+                and self.hybrid_iterations:
+            out.append(f"controller hybrid_ahead = true with hybrid_iterations = "
+                       f"{self.hybrid_iterations}; expected hybrid_iterations = 0 (the full "
+                       "solves run ahead, or in parts)")
         levels = self.offline_levels if self.mpc == "hybrid" and _integer(self.offline_levels) \
             else 1
         need("hybrid_size", _integer(self.hybrid_size) and levels <= self.hybrid_size <= 10000,

@@ -170,3 +170,116 @@ def test_a_full_solve_in_parts_joins_the_library_as_the_full_solve_would():
             checked += 1
         count, pending = h.library.count, (h.job[0] if h.job is not None else None)
     assert checked >= 2 and reduced >= 36
+
+
+class Inline:
+    """An executor that runs each job at once, in the caller's thread: the worker that
+    always keeps pace."""
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+
+        f = Future()
+        f.set_result(fn(*args))
+        return f
+
+
+def linear_states(samples: int = 40):
+    """States on a straight line through the levels' region: the extrapolation
+    ``2 x_k - x_(k-1)`` is then the next state itself."""
+    a, b = 0.6 * X1 * np.array([1.0, -1.0, -1.0, 1.0]), -0.02 * X1
+    return [a + k * b for k in range(samples)]
+
+
+@pytest.mark.parametrize("soft", [False, True], ids=["hard", "soft"])
+def test_ahead_the_run_is_the_same_to_the_bit_whether_the_worker_kept_pace(soft):
+    """``ahead=True``: a worker thread that ran while the caller slept, one the samples
+    waited for, and one run inline give the same gains and the same library, bit for bit
+    (what it computes depends on the states alone); every gain is the reduced problem's
+    but where it has no point."""
+    import time
+
+    runs = []
+    for mode in ("slept", "waited", "inline"):
+        h = HybridMPC(full_mpc(soft), geometric_states(X1, 10, 0.7), size=24, period=5,
+                      ahead=True)
+        if mode == "inline":
+            h._worker = Inline()
+        gains = []
+        for _x, sol, _ in closed_loop(h, 50):
+            gains.append(sol.F.copy())
+            assert sol.path == "reduced" or h.triggers["infeasible"]
+            if mode == "slept":
+                time.sleep(0.02)  # the worker ends before the next sample
+        h.wait()
+        runs.append((gains, h.library.gamma.copy(), h.library.M.copy(), dict(h.triggers)))
+    for other in runs[1:]:
+        assert all(np.array_equal(a, b) for a, b in zip(runs[0][0], other[0]))
+        assert np.array_equal(runs[0][1], other[1]) and np.array_equal(runs[0][2], other[2])
+        assert runs[0][3] == other[3]
+    assert sum(runs[0][3].values()) >= 3  # full solves did run ahead
+
+
+def test_ahead_a_full_solve_runs_at_the_extrapolated_next_state():
+    """On states along a line the extrapolation is exact: each entry the worker adds is the
+    full online MPC's solution at the next sample's state, and the next sample's reduced
+    cost bound is then at most that solution's (it is one of the combinations)."""
+    h = HybridMPC(full_mpc(False), geometric_states(X1, 10, 0.7), size=48, ratio=1.0,
+                  ahead=True)
+    ref = full_mpc(False)
+    xs, checked = linear_states(), 0
+    for k, x in enumerate(xs[:-1]):
+        count = h.library.count
+        h.solve(x)
+        h.wait()
+        if k and h.library.count > count:  # from the second sample: two states to go by
+            want = ref.solve(xs[k + 1])
+            assert h.library.gamma[h.library.count - 1] == pytest.approx(want.gamma, rel=1e-6)
+            assert h.solve(xs[k + 1]).gamma <= want.gamma * (1 + 1e-6)
+            h.wait()
+            checked += 1
+            break
+    assert checked == 1
+
+
+def test_ahead_a_copy_waits_for_the_worker_and_goes_on_alike():
+    """A copy (pickling, deepcopy) of a hybrid MPC running ahead waits for its worker, keeps
+    no thread, and from there gives the same gains as the original."""
+    import copy
+
+    h = HybridMPC(full_mpc(False), geometric_states(X1, 10, 0.7), size=24, ahead=True)
+    xs = linear_states(30)
+    for x in xs[:10]:
+        h.solve(x)
+    twin = copy.deepcopy(h)
+    assert twin._pending is None and twin._worker is None
+    for x in xs[10:]:
+        assert np.array_equal(h.solve(x).F, twin.solve(x).F)
+
+
+def test_ahead_is_not_with_solves_in_parts():
+    with pytest.raises(SettingError, match="hybrid ahead with iterations = 2; expected "
+                                           "iterations = 0"):
+        HybridMPC(full_mpc(False), geometric_states(X1, 5, 0.7), iterations=2, ahead=True)
+    problems = "\n".join(ORFTPCSettings(hybrid_ahead=True, hybrid_iterations=2).problems())
+    assert "hybrid_ahead = true with hybrid_iterations = 2; expected hybrid_iterations = 0" \
+        in problems
+    assert "hybrid_ahead = 'yes' is invalid; expected true or false" in "\n".join(
+        ORFTPCSettings(hybrid_ahead="yes").problems())
+
+
+def test_the_controller_block_waits_for_the_worker_when_the_run_ends():
+    """The controller slave's ``terminate`` waits for the hybrid MPC's worker looking ahead:
+    no job outlives the run (the master and the exported FMUs call it)."""
+    from orftpc_cosim.blocks.controller import ORFTPCController
+    from orftpc_cosim.control.orftpc import ORFTPC
+
+    h = HybridMPC(full_mpc(False), geometric_states(X1, 10, 0.7), size=24, period=1,
+                  ahead=True)
+    block = ORFTPCController("controller", ORFTPC(model(), None, h, ORFTPCSettings()))
+    block.set_inputs({f"x[{i + 1}]": float(v) for i, v in enumerate(0.5 * X1 *
+                                                                    QUARTER_CAR_SX)})
+    assert h._pending is not None  # period 1: a full solve is running ahead
+    block.terminate()
+    assert h._pending is None and h.triggers["period"] == 1
+    block.terminate()  # safe twice

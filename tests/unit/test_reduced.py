@@ -28,7 +28,7 @@ def library(soft: bool):
                      solver="ipm", output_constraints=out)
     h = HybridMPC(full, geometric_states(X1, 8, 0.7), size=16)
     for x in STATES:
-        h._full(x)
+        h._full(x, h.sample)
     lib, k = h.library, h.library.count
     return h, (lib.gamma[:k], lib.M[:k], lib.U[:k], lib.W[:k])
 

@@ -57,6 +57,10 @@ class Block(Fmi3Slave, Forwarding):
         """
         self.time_start = self.time = start_time
 
+    def terminate(self):
+        """End the slave's run (a worker it runs between samples ends with it)."""
+        self.slave.terminate()
+
     def exit_initialization_mode(self):
         """Set the slave up at the start time."""
         self.start()
