@@ -14,14 +14,22 @@ certified solutions, the online problem at times), and their closed-loop cost.
    optimum; its distance is printed too). Then the ratios, side by side.
 2. Runs the scenario closed loop with the dynamic-fault observer: online with each solver,
    offline, hybrid; prints the body-acceleration RMS, the quadratic cost and the controller's
-   wall time per sample; then, without and with the stroke limit (examples/paper_stroke.toml),
+   wall time per sample; then, without and with the stroke limit (examples/paper_untuned.toml,
+   examples/paper_stroke.toml, and the tuned examples/paper.toml with its soft 0.045 m),
    the online, hybrid (its full solves within the sample that asks, and in parts of two
    interior-point steps per sample) and offline MPC's RMS and per-sample time (median, p95,
    p99, max).
+3. Paces the hybrid MPC as a real-time target would: the states a closed-loop run gave its
+   MPC, replayed through a new controller with each sample started at its deadline
+   ``t0 + k Ts``, full solves within their sample against full solves one sample ahead on
+   the worker thread (``hybrid_ahead``); the latency per sample (median, p95, p99, max)
+   beside the unpaced run's, and whether the replay's gains are the closed loop's to the
+   last bit.
 
 Run: ``python benchmarks/mpc_timing.py``.
 """
 
+import time
 import warnings
 from dataclasses import replace
 from pathlib import Path
@@ -29,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from orftpc_cosim.app.metrics import compute_metrics
-from orftpc_cosim.app.runner import metric_columns, run_scenario
+from orftpc_cosim.app.runner import build_controller, metric_columns, run_scenario
 from orftpc_cosim.app.scenario import load_scenario
 from orftpc_cosim.control.hybrid import HybridMPC
 from orftpc_cosim.control.ipm import InteriorPoint
@@ -39,8 +47,11 @@ from orftpc_cosim.model.lpv import QUARTER_CAR_SX, quarter_car_lpv
 
 warnings.filterwarnings("ignore", message="Solution may be inaccurate")
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIO = ROOT / "examples" / "paper.toml"
+#: The paper's scenario without the stroke limit (the package's earlier defaults), with it at
+#: 0.04 m, and the tuned default (soft at 0.045 m)
+SCENARIO = ROOT / "examples" / "paper_untuned.toml"
 STROKE = ROOT / "examples" / "paper_stroke.toml"
+TUNED = ROOT / "examples" / "paper.toml"
 STATES = [f"plant.x{i}" for i in range(1, 5)]
 MODES = ("clarabel cvxpy", "clarabel fast", "ipm", "ipm gap-stop", "offline", "hybrid")
 
@@ -148,7 +159,7 @@ def main() -> None:
     print("targets (issue #11): parameter-dependent ipm median <= 3 ms, p95 < 10 ms; common "
           "median <= 1 ms; (issue #23) hybrid median <= 0.3 ms, p99 <= 2 ms")
 
-    print("\nclosed loop, dynamic-fault observer, road unknown (examples/paper.toml)")
+    print("\nclosed loop, dynamic-fault observer, road unknown (examples/paper_untuned.toml)")
     Qn, Rn = 115.0, 15.0
     wall = {}
     for name in ("dynamic_fault_clarabel", "dynamic_fault_ipm", "dynamic_fault_offline",
@@ -170,8 +181,10 @@ def main() -> None:
           f"{wall['dynamic_fault_clarabel'] / wall['dynamic_fault_ipm']:.2f}, online ipm / "
           f"hybrid = {wall['dynamic_fault_ipm'] / wall['dynamic_fault_hybrid']:.1f}")
 
-    for path in (SCENARIO, STROKE):
+    for path in (SCENARIO, STROKE, TUNED):
         timing_table(path)
+    for path in (SCENARIO, STROKE, TUNED):
+        paced_table(path)
 
 
 def timing_table(path: Path) -> None:
@@ -200,3 +213,52 @@ def timing_table(path: Path) -> None:
 
 if __name__ == "__main__":
     main()
+
+
+def paced_table(path: Path) -> None:
+    """The hybrid MPC's latency per sample with the samples at their period (the module
+    docstring's item 3), its full solves within their sample and ahead."""
+    scn = scenario("dynamic_fault", "dynamic_fault_hybrid", path=path)
+    hybrid = next(v for v in scn.variants if v.name == "dynamic_fault_hybrid")
+    scn.variants.append(replace(hybrid, name="dynamic_fault_hybrid_ahead",
+                                settings=replace(hybrid.settings, hybrid_ahead=True)))
+    seen: dict[int, list] = {}
+    solve = HybridMPC.solve
+
+    def recording(self, x):
+        sol = solve(self, x)
+        seen.setdefault(id(self), []).append((np.array(x, float), sol.F.copy()))
+        return sol
+
+    HybridMPC.solve = recording
+    try:
+        runs = run_scenario(scn, None, path.parent, progress=False)
+    finally:
+        HybridMPC.solve = solve
+    print(f"\npaced replay, {path.relative_to(ROOT)}: latency per sample [ms] with each "
+          f"sample at its deadline (Ts = {scn.Ts * 1e3:.0f} ms), unpaced: the closed loop's")
+    print(f"{'variant':<28}{'acc RMS':>9}{'median':>9}{'p95':>9}{'p99':>9}{'max':>9}"
+          f"{'unpaced p99':>13}  gains equal")
+    online = runs.metrics["dynamic_fault"]
+    print(f"{'dynamic_fault':<28}{online['body_acc_rms']:9.3f}" + " " * 36
+          + f"{online['solve_time_p99_ms']:13.3f}")
+    for v, samples in zip(scn.variants[1:], seen.values()):
+        mpc = build_controller(scn, v).controller.mpc
+        latency, same = [], True
+        start = time.perf_counter() + scn.Ts
+        for k, (x, F) in enumerate(samples):
+            time.sleep(max(0.0, start + k * scn.Ts - time.perf_counter()))
+            t = time.perf_counter()
+            sol = mpc.solve(x)
+            if sol.status != "skipped":
+                latency.append(time.perf_counter() - t)
+            same = same and np.array_equal(sol.F, F)
+        mpc.wait()
+        t = np.array(latency) * 1e3
+        mt = runs.metrics[v.name]
+        print(f"{v.name:<28}{mt['body_acc_rms']:9.3f}"
+              + "".join(f"{q:9.3f}" for q in (np.median(t), *np.percentile(t, [95, 99]),
+                                              t.max()))
+              + f"{mt['solve_time_p99_ms']:13.3f}  {'yes' if same else 'NO'}")
+    print("target (issue #23): hybrid median <= 0.3 ms, p99 <= 2 ms, body-acceleration RMS "
+          "within 2% of the online MPC's")

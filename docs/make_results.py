@@ -5,7 +5,8 @@
 Runs each scenario of :data:`RUNS` with ``orftpc-cosim run`` and each command of
 :data:`COMMANDS` (a campaign and its report, a script), and writes ``docs/results.md`` (the
 package versions and the CPU it ran on, then each run's Table 2 comparison and MPC statuses,
-each command's output), and rewrites every block of README.md and ``docs/`` marked
+each command's output, each block :data:`DERIVED` computes from the runs' metrics), and
+rewrites every block of README.md and ``docs/`` marked
 ``<!-- results:NAME -->`` ... ``<!-- /results:NAME -->`` with what that run printed.
 ``--benchmarks`` adds the output of the benchmarks the docs cite (machine-dependent: wall
 times; ``cpu_agreement.py`` compares two OpenBLAS kernels of this machine).
@@ -27,8 +28,12 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+#: Table 2's six metrics (method.md 6).
+TABLE2 = ("body_acc_max", "body_acc_rms", "susp_defl_max", "susp_defl_rms", "tire_defl_max",
+          "tire_defl_rms")
 #: Name -> scenario: the runs whose tables the docs quote.
-RUNS = {"paper": "examples/paper.toml", "small_bump": "examples/paper_small_bump.toml",
+RUNS = {"paper": "examples/paper.toml", "paper_untuned": "examples/paper_untuned.toml",
+        "small_bump": "examples/paper_small_bump.toml",
         "paper_stroke": "examples/paper_stroke.toml",
         "offline_states": "examples/offline_states.toml",
         "equal_weights": "examples/equal_weights.toml",
@@ -118,6 +123,60 @@ def printed(metrics: dict) -> str:
     return "\n".join(lines)
 
 
+def deviations(runs: dict[str, dict]) -> str:
+    """The measured effect of each deviation from the paper (method.md 7.5), from the runs:
+    each a change ``m / m_passive - 1`` against passive in the same run, or a value."""
+
+    def change(run: str, variant: str, metric: str = "body_acc_rms") -> str:
+        m = runs[run]
+        return f"{100 * (m[variant][metric] / m['passive'][metric] - 1):+.1f}%"
+
+    def six(run: str, variant: str) -> str:
+        better = sum(runs[run][variant][k] < runs[run]["passive"][k] for k in TABLE2)
+        worse = [k for k in TABLE2 if runs[run][variant][k] >= runs[run]["passive"][k]]
+        return f"better than passive on {better} of 6" + (
+            f" ({', '.join(f'{k} {change(run, variant, k)}' for k in worse)})" if worse else "")
+
+    from orftpc_cosim.app.metrics import PAPER_TABLE2
+
+    p, u = runs["paper"]["passive"], runs["paper_untuned"]["passive"]
+    paper_max, paper_rms = PAPER_TABLE2["body_acc"][0]
+    lin = runs["linear_plant"]["passive"]
+    lines = [
+        "body-acceleration RMS against passive in the same run unless named",
+        "sensors: stroke alone (the paper's) "
+        f"{change('paper', 'single_sensor_dynamic_fault')}, stroke and body velocity "
+        f"{change('paper', 'dynamic_fault')}",
+        f"observer: descriptor, road unknown {change('paper', 'descriptor_road_unknown')}; "
+        f"descriptor with road preview {change('paper', 'descriptor_preview')}; dynamic-fault "
+        f"{change('paper', 'dynamic_fault')}",
+        f"road: passive body acc max / RMS {p['body_acc_max']:.2f} / {p['body_acc_rms']:.2f} "
+        f"m/s2 (the paper's {paper_max:.2f} / {paper_rms:.2f}); on the 5.4 cm bump (earlier "
+        "defaults) "
+        f"{change('small_bump', 'dynamic_fault')}",
+        f"Ns = 0 (linear plant, earlier defaults): passive body acc RMS "
+        f"{100 * (lin['body_acc_rms'] / u['body_acc_rms'] - 1):+.1f}%, dynamic_fault "
+        f"{change('linear_plant', 'dynamic_fault')} against "
+        f"{change('paper_untuned', 'dynamic_fault')} on the nonlinear plant",
+        "Q, R in normalized units: the earlier normalization (paper_untuned) "
+        f"{change('paper_untuned', 'dynamic_fault')}, {six('paper_untuned', 'dynamic_fault')}; "
+        f"the tuned one (paper) {change('paper', 'dynamic_fault')}, "
+        f"{six('paper', 'dynamic_fault')}",
+        "stroke limit: none (paper_untuned) peak deflection "
+        f"{change('paper_untuned', 'dynamic_fault', 'susp_defl_max')}; 0.04 m soft with the "
+        f"earlier normalization (paper_stroke) {change('paper_stroke', 'dynamic_fault')}, "
+        f"peak deflection {change('paper_stroke', 'dynamic_fault', 'susp_defl_max')}; 0.045 m "
+        f"soft, tuned (paper) {change('paper', 'dynamic_fault')}, peak deflection "
+        f"{change('paper', 'dynamic_fault', 'susp_defl_max')}",
+    ]
+    return "\n".join(lines)
+
+
+#: Name -> a function of the metrics of the :data:`RUNS` (a run's name -> its metrics by
+#: variant) whose text is a block.
+DERIVED = {"deviations": deviations}
+
+
 def fill(text: str, blocks: dict[str, str]) -> str:
     """``text`` with each marked block replaced by the fenced output of its run."""
     return BLOCK.sub(lambda m: f"{m.group(1)}```\n{blocks[m.group(2)]}\n```\n{m.group(3)}"
@@ -129,11 +188,14 @@ def main() -> None:
     ap.add_argument("--benchmarks", action="store_true",
                     help="also run the benchmarks the docs cite (several minutes)")
     args = ap.parse_args()
-    blocks = {}
+    blocks, metrics = {}, {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, scenario in RUNS.items():
-            blocks[name] = printed(run(scenario, Path(tmp) / name, FIGURES.get(name, ())))
+            metrics[name] = run(scenario, Path(tmp) / name, FIGURES.get(name, ()))
+            blocks[name] = printed(metrics[name])
             print(f"ran {scenario}")
+        for name, function in DERIVED.items():
+            blocks[name] = function(metrics)
         for name, argvs in COMMANDS.items():
             for argv in argvs:
                 blocks[name] = command(argv, tmp)
@@ -143,6 +205,9 @@ def main() -> None:
                 "```", environment(), "```", ""]
     for name, scenario in RUNS.items():
         sections += [f"## `orftpc-cosim run {scenario}`", "",
+                     f"<!-- results:{name} -->", "<!-- /results:" + name + " -->", ""]
+    for name, function in DERIVED.items():
+        sections += [f"## `{function.__name__}` of the runs above", "",
                      f"<!-- results:{name} -->", "<!-- /results:" + name + " -->", ""]
     for name, argvs in COMMANDS.items():
         shown = "; ".join(" ".join(a).replace("{tmp}", "DIR") for a in argvs)

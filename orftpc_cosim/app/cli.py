@@ -102,7 +102,7 @@ def _campaign_report(args: argparse.Namespace) -> int:
     if args.pareto:
         from orftpc_cosim.app.pareto import pareto_report
 
-        print(pareto_report(Path(args.dir), draw=not args.no_figures))
+        print(pareto_report(Path(args.dir), draw=not args.no_figures, margin=args.margin))
         return 0
     from orftpc_cosim.app.report import campaign_report
 
@@ -207,6 +207,9 @@ def _main(argv: list[str] | None) -> int:
                    help="the Pareto front of a tuning campaign against passive (body acc RMS, "
                         "peak deflection, peak body acc) and the tuning better than passive "
                         "on all six Table 2 metrics (draws DIR/pareto.png)")
+    r.add_argument("--margin", type=float, default=1.0, metavar="PCT",
+                   help="with --pareto: the chosen tuning beats passive by at least PCT%% on "
+                        "every metric (default 1)")
     r.add_argument("--held-out", action="store_true",
                    help="per variant and Table 2 metric, the share of points where it beats "
                         "passive and its median change (a validation campaign)")

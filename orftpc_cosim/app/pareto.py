@@ -6,8 +6,9 @@ At each point (``key``) the change of a metric of a variant is ``m / m_passive -
 suspension deflection and tire deflection, each its peak and its RMS. A row is on the front
 when no other row is at least as good on every objective (:data:`OBJECTIVES`: body
 acceleration RMS, peak deflection, peak body acceleration) and better on one. The chosen
-tuning is the row better than passive on all six (every change below zero) with the largest
-body-acceleration RMS reduction; there may be none. ``pareto.png`` draws the points, the
+tuning is the row better than passive on all six by at least a margin (every change below
+``-margin``, 1% unless told: a row better by a hair is better only on this point) with the
+largest body-acceleration RMS reduction; there may be none. ``pareto.png`` draws the points, the
 front and the choice. :func:`held_out_report` tells how tunings hold on points they were not
 tuned on: per variant and metric, the share of points where it beats passive and its median
 change.
@@ -87,17 +88,20 @@ def on_front(values: np.ndarray) -> np.ndarray:
     return front
 
 
-def chosen(ch: pd.DataFrame) -> int | None:
-    """The index of the row better than passive on all six metrics with the largest
-    body-acceleration RMS reduction; ``None`` when no row is.
+def chosen(ch: pd.DataFrame, margin: float = 0.01) -> int | None:
+    """The index of the row better than passive on all six metrics by at least ``margin``
+    (every change ``< -margin``) with the largest body-acceleration RMS reduction; ``None``
+    when no row is.
 
     Parameters
     ----------
     ch : DataFrame
         :func:`changes`.
+    margin : float
+        The least reduction on every metric, a fraction (0.01: 1%).
     """
     cols = [f"change:{m}" for m in TABLE2]
-    better = ch[(ch[cols] < 0).all(axis=1)]
+    better = ch[(ch[cols] < -margin).all(axis=1)]
     return None if better.empty else int(better["change:body_acc_rms"].idxmin())
 
 
@@ -108,11 +112,11 @@ def _value(v) -> str:
 
 def _describe(row: pd.Series, axes: list[str]) -> str:
     settings = ", ".join(f"{a.removeprefix('axis:')} = {_value(row[a])}" for a in axes)
-    cells = "  ".join(f"{TABLE2[m]} {100 * row[f'change:{m}']:+.0f}%" for m in TABLE2)
+    cells = "  ".join(f"{TABLE2[m]} {100 * row[f'change:{m}']:+.1f}%" for m in TABLE2)
     return f"{row['variant']} at {settings or 'the base'}: {cells}"
 
 
-def pareto_report(out: Path, draw: bool = True) -> str:
+def pareto_report(out: Path, draw: bool = True, margin: float = 1.0) -> str:
     """The front of ``out/results.parquet``, the chosen tuning, and ``pareto.png``.
 
     Parameters
@@ -121,27 +125,33 @@ def pareto_report(out: Path, draw: bool = True) -> str:
         The campaign folder.
     draw : bool
         Also draw ``pareto.png``.
+    margin : float
+        The chosen tuning's least reduction against passive on every metric [%].
 
     Raises
     ------
     ScenarioError
-        As :func:`changes`, and for a folder without ``results.parquet``.
+        As :func:`changes`, for a folder without ``results.parquet``, and for a margin
+        outside [0, 100).
     """
+    if not 0.0 <= margin < 100.0:
+        raise ScenarioError(f"--margin must be a percentage in [0, 100), got {margin:g}",
+                            "campaign-report")
     df = read_results(out, "campaign-report --pareto")
     ch = changes(df)
     failed = df.loc[df["error"] != "", "key"].nunique() if "error" in df else 0
     axes = [c for c in ch.columns if c.startswith("axis:")]
     front = on_front(ch[[f"change:{m}" for m in OBJECTIVES]].to_numpy(float))
-    pick = chosen(ch)
+    pick = chosen(ch, margin / 100.0)
     lines = [f"Pareto front of {int(front.sum())} of {len(ch)} rows (objectives: "
              f"{', '.join(TABLE2[m] for m in OBJECTIVES)}; change against passive at the "
              "same point" + (f"; {failed} point(s) failed and are left out, see "
                              "campaign-report" if failed else "") + "):"]
     order = ch[front].sort_values("change:body_acc_rms").index
     lines += [f"  {_describe(ch.loc[i], axes)}" for i in order]
-    lines.append("chosen (better than passive on all six, the largest RMS reduction): " + (
-        _describe(ch.loc[pick], axes) if pick is not None else "none: no row is better than "
-                                                               "passive on all six"))
+    lines.append(f"chosen (better than passive by at least {margin:g}% on all six, the largest "
+                 "RMS reduction): " + (_describe(ch.loc[pick], axes) if pick is not None else
+                                       "none: no row is"))
     if draw:
         lines.append(f"figure: {_figure(ch, front, pick, Path(out))}")
     return "\n".join(lines)

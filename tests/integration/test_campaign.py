@@ -134,9 +134,9 @@ def test_the_pareto_report_lists_the_front_and_the_choice(pool_run, capsys):
     first = rows[0]
     ok = df.set_index(["key", "variant"])["body_acc_rms"]
     changes = {k: ok[k, "offline"] / ok[k, "passive"] - 1 for k in set(df["key"])}
-    assert f"body acc RMS {100 * min(changes.values()):+.0f}%" in first  # sorted by it
+    assert f"body acc RMS {100 * min(changes.values()):+.1f}%" in first  # sorted by it
     assert "faults.0.amplitude = " in first and "plant.parameters.ms = " in first
-    assert "chosen (better than passive on all six" in text
+    assert "chosen (better than passive by at least 1% on all six" in text
     assert (folder / "pareto.png").stat().st_size > 1000
 
 

@@ -115,7 +115,7 @@ def test_every_figure_block_of_the_docs_is_what_make_results_wrote():
     results = make_results()
     written = {m.group(2): m.group(0) for m in
                results.BLOCK.finditer((ROOT / "docs" / "results.md").read_text())}
-    assert set(written) == set(results.RUNS) | set(results.COMMANDS)
+    assert set(written) == set(results.RUNS) | set(results.COMMANDS) | set(results.DERIVED)
     for doc in DOCS:
         for m in results.BLOCK.finditer(doc.read_text()):
             assert m.group(0) == written[m.group(2)], f"{doc.name}: block {m.group(2)}"

@@ -26,8 +26,10 @@ from orftpc_cosim.app.scenario import load_scenario
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "examples" / "paper.toml"
 #: The online and hybrid variants over the first 1.5 s (the bump and the first half second of
-#: the fault) keep the suite short; the offline one runs the whole scenario.
-CASES = {"dynamic_fault_offline": 4.0, "dynamic_fault": 1.5, "dynamic_fault_hybrid": 1.5}
+#: the fault) keep the suite short; the offline one runs the whole scenario. The hybrid one
+#: ahead runs its worker thread inside the exported FMU.
+CASES = {"dynamic_fault_offline": 4.0, "dynamic_fault": 1.5, "dynamic_fault_hybrid": 1.5,
+         "dynamic_fault_hybrid_ahead": 1.5}
 
 
 def scenario(stop_time: float):
@@ -79,12 +81,20 @@ def test_the_ssp_reproduces_the_in_process_run(reference, exports, tmp_path, var
     assert trace["controller.u"].abs().max() > 100.0
 
 
-def test_fmpy_simulate_ssp_agrees_with_a_master_without_feedthrough(exports, tmp_path):
+def test_fmpy_simulate_ssp_agrees_with_a_master_without_feedthrough(tmp_path):
     """fmpy's simulate_ssp (FMI 2) labels each row with the start of its step and resolves no
     direct feedthrough: its row k is our row k + 1 of ``cosim run --no-feedthrough`` (and its
     clock, summed step by step, takes one step more: 401 rows to 4 s). With feedthrough
-    resolved (the in-process semantics) fmpy's loop is two steps late."""
-    folder = exports["dynamic_fault_offline", 2]
+    resolved (the in-process semantics) fmpy's loop is two steps late.
+
+    The offline controller of the earlier defaults (examples/paper_untuned.toml): the tuned
+    one's levels, a sample late in a loop without feedthrough, grow the two tools' rounding
+    differences (1e-11 at 2 s) to 0.6 of a signal's range by 4 s, which no comparison to
+    1e-9 survives; in-process, and through the SSP with feedthrough, the tuned one is
+    compared above."""
+    untuned = ROOT / "examples" / "paper_untuned.toml"
+    folder = export_variant(load_scenario(untuned), untuned.parent, "dynamic_fault_offline",
+                            tmp_path / "fmus", fmi=2, overwrite=True)
     plain = cosim_run(folder / "system.ssp", tmp_path / "plain", "--no-feedthrough")
     r = simulate_ssp(str(folder / "system.ssp"), stop_time=4.0, step_size=0.01)
     assert len(r) == len(plain)

@@ -17,6 +17,25 @@ def test_paper_scenario_parses():
     assert off.mpc == "offline" and off.offline_levels == 20 and len(off.offline_state) == 4
 
 
+def test_the_paper_scenario_uses_the_validated_tuning_and_the_old_defaults_stay_reachable():
+    """examples/paper.toml's dynamic_fault is examples/paper_untuned.toml's
+    dynamic_fault_tuned (the tuning examples/validation.toml validates), setting for setting;
+    paper_untuned.toml's dynamic_fault keeps the earlier defaults (method.md 7.2's
+    normalization, no stroke limit) and every variant of paper.toml is in it."""
+    from dataclasses import asdict
+
+    from orftpc_cosim.model.lpv import QUARTER_CAR_SX
+
+    paper = {v.name: v for v in load_scenario("examples/paper.toml").variants}
+    untuned = {v.name: v for v in load_scenario("examples/paper_untuned.toml").variants}
+    assert asdict(paper["dynamic_fault"].settings) == asdict(
+        untuned["dynamic_fault_tuned"].settings)
+    assert paper["dynamic_fault"].settings.stroke_limit == 0.045
+    old = untuned["dynamic_fault"].settings
+    assert old.stroke_limit is None and old.state_scale == list(QUARTER_CAR_SX)
+    assert set(paper) <= set(untuned)
+
+
 def test_unknown_keys_and_wrong_types_are_all_reported():
     with pytest.raises(ScenarioError) as e:
         parse_scenario({"simulation": {"Ts": "fast", "stopp": 1.0},

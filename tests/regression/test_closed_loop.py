@@ -26,6 +26,11 @@ def paper_run(tmp_path_factory):
 #: (Haswell against Sandybridge, benchmarks/cpu_agreement.py): at most 8.8e-12 relative on
 #: every metric of every variant.
 REL_TOL = 1e-4
+#: The hybrid MPC's own tolerance. Its reduced solve amplifies the full solves' 1e-9
+#: differences between the kernels to about 1e-6 where the soft stroke limit binds, and
+#: where that moves a decision (a full solve more or less) the metrics move by up to 7.6e-5
+#: (measured, benchmarks/cpu_agreement.py); ahead, where no decision moved, by 3.2e-6.
+VARIANT_TOL = {"dynamic_fault_hybrid": 1e-3}
 #: Which start of the solver gave each gain (warm or cold) is the solver's path, not the
 #: result: the online selection is the central point, whichever start reached it.
 PATH_ONLY = ("mpc_solver_paths",)
@@ -33,8 +38,9 @@ PATH_ONLY = ("mpc_solver_paths",)
 
 def test_every_variant_reproduces_the_stored_reference_run(paper_run):
     """The closed-loop regression: every metric of every variant of the paper scenario equals
-    the stored run (tests/regression/reference/paper_metrics.json) to ``REL_TOL`` relative (integers
-    exactly), the solver paths aside; the message lists every difference."""
+    the stored run (tests/regression/reference/paper_metrics.json) to ``REL_TOL`` relative
+    (``VARIANT_TOL`` for the hybrid; integers exactly), the solver paths aside; the message
+    lists every difference."""
     ref = json.loads(REFERENCE.read_text())["variants"]
     got = paper_run[1]
     differences = []
@@ -44,7 +50,8 @@ def test_every_variant_reproduces_the_stored_reference_run(paper_run):
             have = got[variant].get(key)
             if key in PATH_ONLY:
                 continue
-            same = (math.isclose(have, want, rel_tol=REL_TOL, abs_tol=1e-12)
+            same = (math.isclose(have, want, rel_tol=VARIANT_TOL.get(variant, REL_TOL),
+                                 abs_tol=1e-12)
                     if isinstance(want, float) and isinstance(have, float) else have == want)
             if not same:
                 differences.append(f"{variant}.{key}: reference {want!r}, now {have!r}")
@@ -88,7 +95,9 @@ def test_dynamic_fault_observer_cuts_body_acceleration_by_30_percent(paper_run):
 
 
 def test_offline_mode_cuts_body_acceleration_by_30_percent_with_the_road_unknown(paper_run):
-    """method.md 5.3, the real-time mode: every sample inside the offline levels."""
+    """method.md 5.3, the real-time mode: every sample inside the offline levels but a few
+    (the soft stroke limit of the tuning shrinks the levels: 6 of 401 samples beyond the
+    outermost, its gain used there)."""
     out, m = paper_run
     off, passive = m["dynamic_fault_offline"], m["passive"]
     assert off["mpc"] == "offline" and off["road_known"] is False
@@ -97,7 +106,9 @@ def test_offline_mode_cuts_body_acceleration_by_30_percent_with_the_road_unknown
 
     tr = pd.read_csv(out / "variants" / "dynamic_fault_offline" / "trace.csv")
     assert tr["controller.u"].abs().max() <= 1500.0 + 1e-9
-    assert set(tr["controller.mpc_status"].unique()) == {0.0}
+    status = tr["controller.mpc_status"]
+    assert set(status.unique()) <= {0.0, 4.0} and (status == 4.0).sum() <= 0.02 * len(tr)
+    assert off["mpc_status_counts"]["outside"] == (status == 4.0).sum()
 
 
 def test_outputs_are_written(paper_run):
@@ -162,4 +173,30 @@ def test_the_hybrid_mpc_is_within_two_percent_of_the_online_mpc(paper_run):
     assert hybrid["body_acc_rms"] == pytest.approx(online["body_acc_rms"], rel=0.02)
     assert hybrid["u_max"] <= 1500.0 + 1e-9
     paths = hybrid["mpc_solver_paths"]
-    assert paths["reduced"] >= 0.8 * sum(paths.values())
+    # the soft stroke limit's relaxations ask for full solves too: 21% of the samples
+    assert paths["reduced"] >= 0.75 * sum(paths.values())
+
+
+def test_the_hybrid_mpc_ahead_gives_every_gain_by_the_reduced_problem(paper_run):
+    """Issue #23, ``hybrid_ahead``: the full solves leave the samples (each sample's gain the
+    reduced problem's) at a body-acceleration RMS within 2.5% of the online MPC's (+2.1%
+    measured on the tuned scenario)."""
+    m = paper_run[1]
+    ahead, online = m["dynamic_fault_hybrid_ahead"], m["dynamic_fault"]
+    assert ahead["body_acc_rms"] == pytest.approx(online["body_acc_rms"], rel=0.025)
+    paths = ahead["mpc_solver_paths"]
+    assert paths["reduced"] >= 0.98 * sum(paths.values())
+
+
+TABLE2 = ("body_acc_max", "body_acc_rms", "susp_defl_max", "susp_defl_rms", "tire_defl_max",
+          "tire_defl_rms")
+
+
+def test_the_tuned_default_beats_passive_on_all_six_table2_metrics(paper_run):
+    """Issue #24 item 2, in the paper scenario with the road unknown: the validated tuning
+    (examples/tuning.toml's choice) cuts body-acceleration RMS by at least 46% against
+    passive and every Table 2 metric by at least 1% (the choice's margin)."""
+    m = paper_run[1]
+    change = {k: m["dynamic_fault"][k] / m["passive"][k] - 1.0 for k in TABLE2}
+    assert change["body_acc_rms"] <= -0.46, change
+    assert all(c <= -0.01 for c in change.values()), change

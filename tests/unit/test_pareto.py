@@ -63,6 +63,19 @@ def test_the_changes_are_against_passive_at_the_same_point_and_the_choice_is_bet
     assert sorted(ch.loc[front, "key"]) == ["1", "2"]
 
 
+def test_the_choice_beats_passive_by_the_margin_on_every_metric():
+    """Point 1 is better on all six, but its peak deflection by 0.2% only: chosen at a margin
+    of 0, not at 1%, where point 2 (RMS -30%, every metric at least -1.5%) is."""
+    df = campaign({
+        "1": {"passive": PASSIVE, "a": (1.8, 0.5, 0.0499, 0.01, 0.009, 0.003)},
+        "2": {"passive": PASSIVE, "a": (1.97, 0.7, 0.04925, 0.019, 0.0098, 0.0039)},
+    })
+    ch = changes(df)
+    assert ch.loc[chosen(ch, 0.0), "key"] == "1"
+    assert ch.loc[chosen(ch, 0.01), "key"] == "2"
+    assert chosen(ch, 0.02) is None
+
+
 def test_no_tuning_better_on_all_six_is_none():
     df = campaign({"1": {"passive": PASSIVE, "a": (1.8, 0.5, 0.06, 0.01, 0.009, 0.003)}})
     assert chosen(changes(df)) is None
@@ -93,8 +106,11 @@ def test_the_report_says_how_many_points_failed(tmp_path):
     df.to_parquet(tmp_path / "results.parquet")
     text = pareto_report(tmp_path, draw=False)
     assert text.startswith("Pareto front of 1 of 1 rows") and "1 point(s) failed" in text
-    assert "chosen (better than passive on all six, the largest RMS reduction): a at " \
-           "controller.Q = 1.0: body acc max -10%  body acc RMS -50%" in text
+    assert "chosen (better than passive by at least 1% on all six, the largest RMS " \
+           "reduction): a at controller.Q = 1.0: body acc max -10.0%  body acc RMS -50.0%" in text
+    with pytest.raises(ScenarioError, match=r"--margin must be a percentage in \[0, 100\), "
+                                            "got -1"):
+        pareto_report(tmp_path, draw=False, margin=-1.0)
 
 
 def test_the_held_out_report_counts_the_points_that_beat_passive_and_their_median(tmp_path):
