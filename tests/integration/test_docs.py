@@ -178,3 +178,29 @@ def test_a_document_names_only_files_that_exist(doc):
             if not (ROOT / path).exists() and "<" not in path:
                 missing.append(path)
     assert not missing, missing
+
+
+def test_the_deviations_block_is_each_change_against_passive_of_the_runs():
+    """make_results' ``deviations`` block (method.md 7.5) from hand-made runs: each change
+    ``m / m_passive - 1`` in its own run, the metrics worse than passive named."""
+    results = make_results()
+    passive = dict(zip(results.TABLE2, (2.0, 1.0, 0.05, 0.02, 0.01, 0.004)))
+
+    def variant(scale_rms: float, scale_defl: float = 0.9) -> dict:
+        return {**{k: 0.9 * v for k, v in passive.items()},
+                "body_acc_rms": scale_rms * passive["body_acc_rms"],
+                "susp_defl_max": scale_defl * passive["susp_defl_max"]}
+
+    run = {"passive": passive, "dynamic_fault": variant(0.5),
+           "single_sensor_dynamic_fault": variant(1.1),
+           "descriptor_road_unknown": variant(1.0), "descriptor_preview": variant(0.6)}
+    runs = {"paper": run, "small_bump": run, "paper_stroke": run,
+            "paper_untuned": {**run, "dynamic_fault": variant(0.6, 1.02)},
+            "linear_plant": {**run, "passive": {**passive, "body_acc_rms": 0.99}}}
+    text = results.deviations(runs)
+    assert "sensors: stroke alone (the paper's) +10.0%, stroke and body velocity -50.0%" in text
+    assert "the earlier normalization (paper_untuned) -40.0%, better than passive on 5 of 6 " \
+           "(susp_defl_max +2.0%); the tuned one (paper) -50.0%, better than passive on 6 of " \
+           "6" in text
+    assert "Ns = 0 (linear plant, earlier defaults): passive body acc RMS -1.0%" in text
+    assert "(the paper's 8.70 / 2.43)" in text

@@ -23,8 +23,8 @@ def paper_run(tmp_path_factory):
 
 #: Relative tolerance of the regression: what another CPU must meet (issue: results that do
 #: not move with the machine). Measured between two OpenBLAS kernels of one machine
-#: (Haswell against Sandybridge, benchmarks/cpu_agreement.py): at most 8.8e-12 relative on
-#: every metric of every variant.
+#: (Haswell against Sandybridge, benchmarks/cpu_agreement.py): at most 8.4e-12 relative on
+#: every metric of every variant but the hybrid ones (below).
 REL_TOL = 1e-4
 #: The hybrid MPC's own tolerance. Its reduced solve amplifies the full solves' 1e-9
 #: differences between the kernels to about 1e-6 where the soft stroke limit binds, and
