@@ -28,9 +28,6 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-#: Table 2's six metrics (method.md 6).
-TABLE2 = ("body_acc_max", "body_acc_rms", "susp_defl_max", "susp_defl_rms", "tire_defl_max",
-          "tire_defl_rms")
 #: Name -> scenario: the runs whose tables the docs quote.
 RUNS = {"paper": "examples/paper.toml", "paper_untuned": "examples/paper_untuned.toml",
         "small_bump": "examples/paper_small_bump.toml",
@@ -132,12 +129,12 @@ def deviations(runs: dict[str, dict]) -> str:
         return f"{100 * (m[variant][metric] / m['passive'][metric] - 1):+.1f}%"
 
     def six(run: str, variant: str) -> str:
-        better = sum(runs[run][variant][k] < runs[run]["passive"][k] for k in TABLE2)
         worse = [k for k in TABLE2 if runs[run][variant][k] >= runs[run]["passive"][k]]
-        return f"better than passive on {better} of 6" + (
+        return f"better than passive on {len(TABLE2) - len(worse)} of 6" + (
             f" ({', '.join(f'{k} {change(run, variant, k)}' for k in worse)})" if worse else "")
 
     from orftpc_cosim.app.metrics import PAPER_TABLE2
+    from orftpc_cosim.app.pareto import TABLE2
 
     p, u = runs["paper"]["passive"], runs["paper_untuned"]["passive"]
     paper_max, paper_rms = PAPER_TABLE2["body_acc"][0]

@@ -209,12 +209,11 @@ class HybridMPC:
         self.wait()
         return {**self.__dict__, "_worker": None, "_pending": None}
 
-    def wait(self) -> float:
-        """Wait for the job of the worker looking ahead, if any; its solver time [s]."""
-        if self._pending is None:
-            return 0.0
-        pending, self._pending = self._pending, None
-        return pending.result()
+    def wait(self) -> None:
+        """Wait for the job of the worker looking ahead, if any (its error raised here)."""
+        if self._pending is not None:
+            pending, self._pending = self._pending, None
+            pending.result()
 
     def _due(self, got: tuple | None, sample: int) -> str:
         """Why a full solve is due at ``sample`` where the reduced solve gave ``got`` (as
@@ -224,19 +223,17 @@ class HybridMPC:
                 else "ratio" if got[3] > self.ratio * self.full_cost
                 else "relaxed" if got[2] > 0 else "")
 
-    def _look_ahead(self, x: np.ndarray) -> float:
+    def _look_ahead(self, x: np.ndarray) -> None:
         """The worker's job at the extrapolated next state ``x``: its reduced solve, and the
-        full solve where one is due (as :meth:`_full`, for the next sample); its solver
-        time [s]."""
+        full solve where one is due (as :meth:`_full`, for the next sample)."""
         if np.linalg.norm(x) < self.min_norm:
-            return 0.0
+            return
         k = self.library.count
         _, got, _ = self._reduce(x, self.lam if self.lam.shape[0] == k else np.zeros(0))
         due = self._due(got, self.sample + 1)
-        if not due:
-            return 0.0
-        self.triggers[due] += 1
-        return self._full(x, self.sample + 1)[0].solver_time
+        if due:
+            self.triggers[due] += 1
+            self._full(x, self.sample + 1)
 
     def _certified(self, x: np.ndarray, lam: np.ndarray) -> tuple | None:
         """Where the per-sample checks of ``lam`` hold

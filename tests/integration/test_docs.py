@@ -183,8 +183,10 @@ def test_a_document_names_only_files_that_exist(doc):
 def test_the_deviations_block_is_each_change_against_passive_of_the_runs():
     """make_results' ``deviations`` block (method.md 7.5) from hand-made runs: each change
     ``m / m_passive - 1`` in its own run, the metrics worse than passive named."""
+    from orftpc_cosim.app.pareto import TABLE2
+
     results = make_results()
-    passive = dict(zip(results.TABLE2, (2.0, 1.0, 0.05, 0.02, 0.01, 0.004)))
+    passive = dict(zip(TABLE2, (2.0, 1.0, 0.05, 0.02, 0.01, 0.004)))
 
     def variant(scale_rms: float, scale_defl: float = 0.9) -> dict:
         return {**{k: 0.9 * v for k, v in passive.items()},

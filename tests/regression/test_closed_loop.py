@@ -188,14 +188,12 @@ def test_the_hybrid_mpc_ahead_gives_every_gain_by_the_reduced_problem(paper_run)
     assert paths["reduced"] >= 0.98 * sum(paths.values())
 
 
-TABLE2 = ("body_acc_max", "body_acc_rms", "susp_defl_max", "susp_defl_rms", "tire_defl_max",
-          "tire_defl_rms")
-
-
 def test_the_tuned_default_beats_passive_on_all_six_table2_metrics(paper_run):
     """Issue #24 item 2, in the paper scenario with the road unknown: the validated tuning
     (examples/tuning.toml's choice) cuts body-acceleration RMS by at least 46% against
     passive and every Table 2 metric by at least 1% (the choice's margin)."""
+    from orftpc_cosim.app.pareto import TABLE2
+
     m = paper_run[1]
     change = {k: m["dynamic_fault"][k] / m["passive"][k] - 1.0 for k in TABLE2}
     assert change["body_acc_rms"] <= -0.46, change
