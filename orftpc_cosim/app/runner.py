@@ -3,7 +3,8 @@
 The system of one variant (method.md, architecture "one communication step")::
 
     road --w--> plant --y--> fault --y_f--> controller --u--> plant
-    (road --w--> controller only with preview; plant --x--> controller for true-state)
+    (road --w--> controller only with preview, --w_ahead--> with the road previewed in the
+    MPC; plant --x--> controller for true-state)
 """
 
 from __future__ import annotations
@@ -118,7 +119,9 @@ def build_system(scn: Scenario, v: Variant, base: Path) -> System:
         Folder that relative plant paths are resolved against.
     """
     plant = _plant(scn, base)
-    road = RoadBlock("road", scn.road, scn.Ts)
+    s = v.settings
+    ahead = s.preview_horizon - 1 if v.controller == "orftpc" and s.mpc == "preview" else 0
+    road = RoadBlock("road", scn.road, scn.Ts, ahead)
     fault = FaultBlock("fault", len(v.sensors), scn.faults)
     ctrl = build_controller(scn, v)
     P = scn.ports
@@ -130,6 +133,8 @@ def build_system(scn: Scenario, v: Variant, base: Path) -> System:
         conns.append(([f"plant.{P[s]}" for s in STATE_NAMES], "controller.x"))
     if "w" in ctrl.inputs:
         conns.append(("road.w", "controller.w"))
+    if ahead:
+        conns.append(("road.w_ahead", "controller.w_ahead"))
     return System([road, plant, fault, ctrl], conns)
 
 

@@ -80,7 +80,8 @@ class ORFTPCController(PythonSlave):
     Maps ports to the controller's arrays through tables built once, and calls its
     :meth:`~orftpc_cosim.control.orftpc.ORFTPC.step` when the master sets a sample's inputs.
 
-    Inputs ``y_f[1..ny]`` (``x[1..nx]`` without an observer), ``w`` with preview. Outputs
+    Inputs ``y_f[1..ny]`` (``x[1..nx]`` without an observer), ``w`` with preview and
+    ``w_ahead[1..N-1]`` with the road previewed over ``N`` samples in the MPC. Outputs
     ``u`` and the diagnostics ``mpc_status`` (:data:`~orftpc_cosim.control.solution.
     STATUS_CODES`), ``gamma`` (0 until the first certified solve), ``rho[r]``, ``xhat[i]``,
     ``fhat[j]``, with output constraints ``output_slack`` [m], and with the ipm solver or the
@@ -118,14 +119,18 @@ class ORFTPCController(PythonSlave):
                    + [f"rho[{r + 1}]" for r in range(m.n_vertices)]
                    + [f"xhat[{i + 1}]" for i in range(m.nx)]
                    + [f"fhat[{j + 1}]" for j in range(m.ny)])
-        super().__init__(name, inputs=measured + (["w"] if preview else []), outputs=outputs)
+        s = controller.settings
+        road = (["w"] if preview else []) + ([f"w_ahead[{i}]" for i in
+                                              range(1, s.preview_horizon)]
+                                             if s.mpc == "preview" else [])
+        super().__init__(name, inputs=measured + road, outputs=outputs)
         if constrained:
             self.outputs["output_slack"] = Port("output_slack", unit="m")
         if solver_path:
             self.outputs["mpc_solver"] = Port("mpc_solver")
         self.controller = controller
         self._measured = measured
-        self._preview = preview
+        self._road = road
         self._out = dict.fromkeys(self.outputs, 0.0)
         #: Every sample's diagnostics, in order.
         self.diagnostics: list[Diagnostics] = []
@@ -151,7 +156,7 @@ class ORFTPCController(PythonSlave):
     def set_inputs(self, values) -> None:
         """The measurements of a sample: one :meth:`ORFTPC.step`, its outputs held."""
         self.u.update(values)
-        w = self.u["w"] if self._preview else None
+        w = [self.u[n] for n in self._road] if self._road else None
         u, d = self.controller.step(np.array([self.u[n] for n in self._measured], float), w)
         self.diagnostics.append(d)
         out = {"u": float(u[0]), "mpc_status": float(STATUS_CODES[d.status]),

@@ -208,7 +208,9 @@ class ISO8608(Road):
 
 
 class RoadBlock(PythonSlave):
-    """Road source slave: outputs ``w`` (to hold over the coming step) and ``z0``.
+    """Road source slave: outputs ``w`` (to hold over the coming step) and ``z0``; with
+    ``ahead`` also the preview ``w_ahead[i]``, the velocity to hold over the step ``i`` steps
+    later (``i = 1..ahead``; method.md 5.5).
 
     Parameters
     ----------
@@ -219,11 +221,14 @@ class RoadBlock(PythonSlave):
         anything with ``sampled``, ``z0`` and ``w``).
     step : float
         Communication step [s], for the step-average velocity.
+    ahead : int
+        Steps of preview beyond the coming one.
     """
 
-    def __init__(self, name: str, profile: Road, step: float):
-        super().__init__(name, outputs=["w", "z0"])
-        self.profile, self.h, self.time = profile, step, 0.0
+    def __init__(self, name: str, profile: Road, step: float, ahead: int = 0):
+        super().__init__(name, outputs=["w", "z0"]
+                         + [f"w_ahead[{i + 1}]" for i in range(ahead)])
+        self.profile, self.h, self.time, self.ahead = profile, step, 0.0, ahead
 
     def setup(self, t0: float) -> None:
         """Start the clock at ``t0``."""
@@ -242,8 +247,11 @@ class RoadBlock(PythonSlave):
         return (self.profile.z0(t + self.h) - self.profile.z0(t)) / self.h
 
     def get_outputs(self) -> dict[str, float]:
-        """``w`` for the coming step and ``z0`` now."""
-        return {"w": self.velocity(self.time), "z0": self.profile.z0(self.time)}
+        """``w`` for the coming step, ``z0`` now, and the preview."""
+        out = {"w": self.velocity(self.time), "z0": self.profile.z0(self.time)}
+        out.update({f"w_ahead[{i}]": self.velocity(self.time + i * self.h)
+                    for i in range(1, self.ahead + 1)})
+        return out
 
     def do_step(self, t: float, h: float) -> None:
         """Advance the clock to ``t + h``."""

@@ -144,7 +144,8 @@ class ORFTPC:
 
         ``y_n = Sy^-1 y_f``; the observer advances with ``u_n(k-1)``, ``w(k-1)`` and
         estimates ``(x_hat, f_hat, rho)`` (method.md 4.2-4.4); the MPC solves at ``x_hat``
-        (5.2, or the level of 5.3) for ``u_n = F x_hat``; ``u = Su u_n``, saturated at
+        (5.2, or the level of 5.3) for ``u_n = F x_hat`` (with the road previewed, 5.5:
+        the first input of its plan); ``u = Su u_n``, saturated at
         :attr:`u_limit` (0 when not :attr:`enabled`).
 
         Parameters
@@ -152,10 +153,12 @@ class ORFTPC:
         y : array_like, shape (ny,)
             Measurements [SI]; the state ``x`` (nx,) without an observer.
         w : array_like, optional
-            Road velocity of the sample [m/s] (used with preview).
+            Road velocity of the sample [m/s] (used with preview); with ``mpc = "preview"``
+            the velocities of this sample and the ``preview_horizon - 1`` next ones.
         """
         m = self.model
-        w = np.atleast_1d(0.0 if w is None else np.asarray(w, float))
+        road = np.atleast_1d(0.0 if w is None else np.asarray(w, float))
+        w = road[:m.D[0].shape[1]]
         if self.observer is None:
             xn = np.linalg.solve(m.Sx, np.asarray(y, float))
             fn, rho = np.zeros(m.ny), m.weights(xn)
@@ -164,7 +167,8 @@ class ORFTPC:
             un_prev, w_prev = self._applied if self._applied is not None else (None, None)
             est = self.observer.make_step(yn, un_prev, w_prev)
             xn, fn, rho = est.x, est.f, est.rho
-        sol = self.mpc.solve(xn)
+        sol = self.mpc.solve(xn, road.reshape(-1, w.size)) if self.settings.mpc == "preview" \
+            else self.mpc.solve(xn)
         su = np.diag(m.Su)
         u, applied = sol.u * su, sol.u
         if not self.enabled:
@@ -185,7 +189,8 @@ def design_controller(model: LPVModel, settings: ORFTPCSettings) -> ORFTPC:
     Normalizes the model (``Sx`` of the settings, ``Su = umax``, ``Sy_j = max_i |C_ji| Sx_i``),
     designs the observer gains (method.md 4.4 or eq. 9, :func:`~orftpc_cosim.estimation.
     design.design_observer`) and the MPC: online (5.2, the program compiled once), the
-    offline levels (5.3) or the hybrid MPC's library at the offline levels' states (5.4);
+    offline levels (5.3), the hybrid MPC's library at the offline levels' states (5.4) or
+    the preview MPC's terminal ellipsoid at the offline state (5.5);
     output rows in SI act on ``x = Sx x_n``, so the model's row is ``c Sx``; with
     ``acc_weight`` the model's performance output (the body acceleration) joins the stage cost,
     ``acc_weight |C_p Sx x_n + D_p Su u_n|^2``.
@@ -236,6 +241,15 @@ def design_controller(model: LPVModel, settings: ORFTPCSettings) -> ORFTPC:
                 for c, d in zip(n.Cp, n.Dp)]
     extra = dict(output_constraints=outputs, soft=s.output_form == "soft",
                  slack_weight=s.slack_weight) if outputs else {}
+    if s.mpc == "preview":
+        from orftpc_cosim.control.preview import PreviewMPC, terminal_solution
+        from orftpc_cosim.control.problem import mpc_problem
+
+        xT = np.linalg.solve(n.Sx, np.asarray(s.offline_state, float))
+        terminal = designed(terminal_solution, *args, xT, performance=perf)
+        problem = mpc_problem(*args, performance=perf, **extra)
+        return ORFTPC(n, observer, PreviewMPC(problem, n.D, terminal, n.weights,
+                                              s.preview_horizon), s, record)
     if s.mpc == "offline":
         x1 = np.linalg.solve(n.Sx, np.asarray(s.offline_state, float))
         mpc = designed(OfflineRobustMPC, *args,

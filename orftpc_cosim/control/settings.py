@@ -19,7 +19,7 @@ if TYPE_CHECKING:
 
 OBSERVERS = ("descriptor", "dynamic-fault", "true-state")
 STATES = ("x1", "x2", "x3", "x4")
-MPC_MODES = ("online", "offline", "hybrid")
+MPC_MODES = ("online", "offline", "hybrid", "preview")
 #: The largest weight a setting takes: beyond it the normalized LMIs cannot be posed.
 LARGEST = 1e12
 
@@ -73,10 +73,13 @@ class ORFTPCSettings:
     """``"online"`` (method.md 5.2, one LMI solve per sample), ``"offline"`` (5.3, Wan &
     Kothare's nested ellipsoids: the real-time mode) or ``"hybrid"`` (5.4: a reduced problem
     over a library of certified online solutions every sample, the online problem at least
-    every ``hybrid_period`` samples)."""
+    every ``hybrid_period`` samples) or ``"preview"`` (5.5: the road previewed over
+    ``preview_horizon`` samples in the prediction, the robust MPC's LMIs beyond it; needs
+    ``preview = true``)."""
     offline_state: list[float] | None = None
     """Outermost state of the offline levels [SI units]; required with ``mpc = "offline"`` and
-    ``"hybrid"`` (whose library starts with the solutions at the offline levels' states)."""
+    ``"hybrid"`` (whose library starts with the solutions at the offline levels' states) and
+    ``"preview"`` (whose terminal ellipsoid contains it)."""
     offline_levels: int = 20
     """Number of offline levels."""
     offline_ratio: float = 0.8
@@ -95,6 +98,8 @@ class ORFTPCSettings:
     """The hybrid MPC decides and runs its full solves one sample ahead, on a worker thread
     between samples, at the state extrapolated from the last two (method.md 5.4): each
     sample's gain the reduced problem's; the same run, to the bit, however fast the worker."""
+    preview_horizon: int = 20
+    """Samples of road preview in the prediction of ``mpc = "preview"`` (method.md 5.5)."""
     stroke_limit: float | None = None
     """Suspension stroke limit [m]: ``|x3| <= stroke_limit`` becomes a constraint of the MPC
     (Kothare's output constraint), beside the actuator limit; ``None``: none."""
@@ -165,7 +170,7 @@ class ORFTPCSettings:
         if self.mpc not in MPC_MODES:
             out.append(f"controller mpc {self.mpc!r} is unknown; expected one of "
                        f"{list(MPC_MODES)}")
-        if self.mpc in ("offline", "hybrid") or self.offline_state is not None:
+        if self.mpc in ("offline", "hybrid", "preview") or self.offline_state is not None:
             need("offline_state", isinstance(self.offline_state, list)
                  and len(self.offline_state) == 4 and all(_finite(v) for v in self.offline_state)
                  and any(v != 0 for v in self.offline_state),
@@ -175,6 +180,19 @@ class ORFTPCSettings:
             out.append("controller disturbance_weight is set with mpc = 'hybrid'; expected it "
                        "absent (the disturbance row is not homogeneous in the LMIs' matrices, "
                        "so combinations of solutions are not certified)")
+        if self.mpc == "preview":
+            if self.preview is not True:
+                out.append(f"controller preview = {self.preview!r} with mpc = 'preview'; "
+                           "expected true (the MPC previews the road, so it must be known)")
+            if self.disturbance_weight is not None:
+                out.append("controller disturbance_weight is set with mpc = 'preview'; "
+                           "expected it absent (the road is known over the horizon)")
+            if self.output_form != "soft":
+                out.append(f"controller output_form = {self.output_form!r} with mpc = "
+                           "'preview'; expected 'soft' (its limits hold over the horizon "
+                           "under an exact penalty)")
+        need("preview_horizon", _integer(self.preview_horizon)
+             and 1 <= self.preview_horizon <= 500, "an integer in [1, 500]")
         need("offline_levels",
              _integer(self.offline_levels) and 1 <= self.offline_levels <= 1000,
              "an integer in [1, 1000]")

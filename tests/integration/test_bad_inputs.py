@@ -298,6 +298,17 @@ def scenario_cases():
         (variant("slack_weight = 0.0"), "slack_weight"),
         (variant("acc_weight = -1.0"), "acc_weight"),
         (variant("acc_weight = nan"), "acc_weight"),
+        (variant('mpc = "preview"\noffline_state = [1.0, 1.0, 1.0, 1.0]'),
+         "preview = False with mpc = 'preview'; expected true"),
+        (variant('mpc = "preview"\npreview = true'), "offline_state"),
+        (variant('mpc = "preview"\npreview = true\noffline_state = [1.0, 1.0, 1.0, 1.0]\n'
+                 'preview_horizon = 0'), "preview_horizon = 0 is invalid; expected an integer"),
+        (variant('mpc = "preview"\npreview = true\noffline_state = [1.0, 1.0, 1.0, 1.0]\n'
+                 'preview_horizon = 2.5'), "preview_horizon"),
+        (variant('mpc = "preview"\npreview = true\noffline_state = [1.0, 1.0, 1.0, 1.0]\n'
+                 'output_form = "hard"'), "output_form = 'hard' with mpc = 'preview'"),
+        (variant('mpc = "preview"\npreview = true\noffline_state = [1.0, 1.0, 1.0, 1.0]\n'
+                 'disturbance_weight = 1.0'), "disturbance_weight is set with mpc = 'preview'"),
         (variant("acc_weight = 1e13"), "acc_weight"),
         (variant("output_constraints = 5"), "output_constraints"),
         (variant('output_constraints = [{ state = "x9", limit = 0.1 }]'), "x9"),
