@@ -25,6 +25,8 @@ certified solutions, the online problem at times), and their closed-loop cost.
    the worker thread (``hybrid_ahead``); the latency per sample (median, p95, p99, max)
    beside the unpaced run's, and whether the replay's gains are the closed loop's to the
    last bit.
+4. The preview MPC (5.5: the road known over the horizon) against the online MPC on the
+   tuned default, closed loop: RMS and per-sample time side by side.
 
 Run: ``python benchmarks/mpc_timing.py``.
 """
@@ -185,6 +187,7 @@ def main() -> None:
         timing_table(path)
     for path in (SCENARIO, STROKE, TUNED):
         paced_table(path)
+    preview_table()
 
 
 def timing_table(path: Path) -> None:
@@ -210,9 +213,6 @@ def timing_table(path: Path) -> None:
     print("target (issue #23): hybrid median <= 0.3 ms, p99 <= 2 ms, body-acceleration RMS "
           "within 2% of the online MPC's")
 
-
-if __name__ == "__main__":
-    main()
 
 
 def paced_table(path: Path) -> None:
@@ -262,3 +262,25 @@ def paced_table(path: Path) -> None:
               + f"{mt['solve_time_p99_ms']:13.3f}  {'yes' if same else 'NO'}")
     print("target (issue #23): hybrid median <= 0.3 ms, p99 <= 2 ms, body-acceleration RMS "
           "within 2% of the online MPC's")
+
+
+def preview_table() -> None:
+    """The preview MPC (method.md 5.5, the road known 0.5 s ahead) beside the online MPC with
+    the road unknown, closed loop on the tuned default: RMS and per-sample time."""
+    print(f"\nclosed loop, {TUNED.relative_to(ROOT)}: the road previewed in the MPC against "
+          "the online MPC; per-sample time [ms]")
+    runs = run_scenario(scenario("dynamic_fault", "dynamic_fault_preview_mpc", path=TUNED),
+                        None, TUNED.parent, progress=False)
+    print(f"{'variant':<28}{'acc RMS':>9}{'median':>9}{'p95':>9}{'p99':>9}{'max':>9}")
+    for name, mt in runs.metrics.items():
+        print(f"{name:<28}{mt['body_acc_rms']:9.3f}"
+              + "".join(f"{mt[f'solve_time_{q}_ms']:9.3f}" for q in ("median", "p95", "p99",
+                                                                      "max")))
+    a, b = runs.metrics["dynamic_fault_preview_mpc"], runs.metrics["dynamic_fault"]
+    ratio = a["solve_time_median_ms"] / b["solve_time_median_ms"]
+    print(f"preview / online: median time {ratio:.2f}, body acc RMS "
+          f"{a['body_acc_rms'] / b['body_acc_rms']:.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -165,6 +165,11 @@ def deviations(runs: dict[str, dict]) -> str:
         f"peak deflection {change('paper_stroke', 'dynamic_fault', 'susp_defl_max')}; 0.045 m "
         f"soft, tuned (paper) {change('paper', 'dynamic_fault')}, peak deflection "
         f"{change('paper', 'dynamic_fault', 'susp_defl_max')}",
+        "road known (paper): to the observer only (descriptor_preview) "
+        f"{change('paper', 'descriptor_preview')}; in the MPC's prediction too "
+        f"(dynamic_fault_preview_mpc) {change('paper', 'dynamic_fault_preview_mpc')}, "
+        f"{six('paper', 'dynamic_fault_preview_mpc')}; "
+        + ", ".join(f"{k} {change('paper', 'dynamic_fault_preview_mpc', k)}" for k in TABLE2),
     ]
     return "\n".join(lines)
 

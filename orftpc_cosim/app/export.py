@@ -62,6 +62,9 @@ def _variables(name: str, slave, sensors: list[str]) -> list[dict]:
 
     def describe(port: str, causality: str) -> tuple[str, str]:
         base = port.split("[")[0]
+        if base == "w_ahead":
+            return (f"road velocity z0' to hold over the step {indexed(port) + 1} steps after "
+                    "the coming one (preview)", "m/s")
         if name == "road":
             return {"w": ("road velocity z0' held over the coming step", "m/s"),
                     "z0": ("road height", "m")}[port]
@@ -168,7 +171,8 @@ def _rewrite(fmu: Path, target: Path, patch, extra: dict[str, str] | None = None
 def host_needs(settings) -> str:
     """What the Python that runs a block FMU must have: numpy and scipy; clarabel for an
     online or hybrid MPC (which carries its compiled program: no cvxpy); numba for its
-    interior-point solver and for the hybrid MPC's reduced solver.
+    interior-point solver and for the hybrid MPC's reduced solver; cvxpy and clarabel for the
+    preview MPC (its program is built on the first sample).
 
     Parameters
     ----------
@@ -176,6 +180,8 @@ def host_needs(settings) -> str:
         The controller's settings; ``None`` for a block without (the faults, the road).
     """
     mpc = getattr(settings, "mpc", "")
+    if mpc == "preview":
+        return "numpy, scipy, cvxpy and clarabel"
     if mpc not in ("online", "hybrid"):
         return "numpy and scipy"
     if mpc == "hybrid" or getattr(settings, "solver", "") == "ipm":

@@ -48,6 +48,10 @@ from orftpc_cosim.control.problem import MPCProblem
 from orftpc_cosim.control.solution import LMISolution, MPCSolution
 from orftpc_cosim.errors import DimensionError, SettingError
 
+#: Below this (relative to the bound) a slack or an input beyond its bound is the solver's
+#: tolerance (Clarabel's is 1e-8), not a relaxation: the counts in the metrics do not move
+#: with rounding.
+TOLERANCE = 1e-6
 #: cvxpy's status -> the sample's status (anything else: ``"stall"``).
 STATUSES = {"optimal": "optimal", "optimal_inaccurate": "inaccurate"}
 
@@ -149,8 +153,11 @@ class PreviewMPC:
     def solve(self, x, road) -> MPCSolution:
         """``u_0`` of the program at the estimate ``x`` and the previewed road.
 
-        Where the solver returns no solution (``"stall"``) the terminal feedback ``F_T x``,
-        clipped to the bound, is applied.
+        The solution's ``gamma`` is the program's optimal value (the plan's cost with its
+        certified tail), ``F`` the terminal gain, ``certified`` whether Clarabel reported the
+        optimum (the terminal ingredients were certified at design), ``slack`` the stroke's
+        relaxation over the horizon [output units]. Where the solver returns no solution
+        (``"stall"``) the terminal feedback ``F_T x``, clipped to the bound, is applied.
 
         Parameters
         ----------
@@ -181,8 +188,9 @@ class PreviewMPC:
             u0 = u.value[0]
             self._plan = xs.value[1:].copy()
             self.gamma = float(problem.value)
-            slack = float(sigma.value[0]) * float(np.max(self.p.zmax)) if self.p.nz else 0.0
-        clipped = bool(np.any(np.abs(u0) > 1.0))
+            relaxed = float(sigma.value[0]) if self.p.nz else 0.0
+            slack = relaxed * float(np.max(self.p.zmax)) if relaxed > TOLERANCE else 0.0
+        clipped = bool(np.any(np.abs(u0) > 1.0 + TOLERANCE))
         stats = problem.solver_stats if status != "stall" else None
         return MPCSolution(u=np.clip(u0, -1.0, 1.0), F=self.F.copy(), gamma=self.gamma,
                            status=status, solve_time=time.perf_counter() - start,

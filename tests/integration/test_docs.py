@@ -195,7 +195,8 @@ def test_the_deviations_block_is_each_change_against_passive_of_the_runs():
 
     run = {"passive": passive, "dynamic_fault": variant(0.5),
            "single_sensor_dynamic_fault": variant(1.1),
-           "descriptor_road_unknown": variant(1.0), "descriptor_preview": variant(0.6)}
+           "descriptor_road_unknown": variant(1.0), "descriptor_preview": variant(0.6),
+           "dynamic_fault_preview_mpc": variant(0.3, 1.2)}
     runs = {"paper": run, "small_bump": run, "paper_stroke": run,
             "paper_untuned": {**run, "dynamic_fault": variant(0.6, 1.02)},
             "linear_plant": {**run, "passive": {**passive, "body_acc_rms": 0.99}}}
@@ -206,3 +207,6 @@ def test_the_deviations_block_is_each_change_against_passive_of_the_runs():
            "6" in text
     assert "Ns = 0 (linear plant, earlier defaults): passive body acc RMS -1.0%" in text
     assert "(the paper's 8.70 / 2.43)" in text
+    assert "in the MPC's prediction too (dynamic_fault_preview_mpc) -70.0%, " \
+           "better than passive on 5 of 6 (susp_defl_max +20.0%); body_acc_max -10.0%, " \
+           "body_acc_rms -70.0%, susp_defl_max +20.0%" in text

@@ -198,3 +198,22 @@ def test_the_tuned_default_beats_passive_on_all_six_table2_metrics(paper_run):
     change = {k: m["dynamic_fault"][k] / m["passive"][k] - 1.0 for k in TABLE2}
     assert change["body_acc_rms"] <= -0.46, change
     assert all(c <= -0.01 for c in change.values()), change
+
+
+def test_the_road_previewed_in_the_mpc_cuts_body_acceleration_by_60_percent(paper_run):
+    """Issue #24 item 3 (method.md 5.5): with the road known 0.5 s ahead in the MPC's
+    prediction, at least -60% body-acceleration RMS against passive, every Table 2 metric
+    below passive's, the input within its bound and no sample without a solution; and
+    above the clairvoyant least on the linear vertex (examples/stroke_bound.py's 0.3375 m/s^2
+    against passive's 1.511: no causal controller beats it by more than the nonlinear spring
+    and the sampling could explain)."""
+    from orftpc_cosim.app.pareto import TABLE2
+
+    m = paper_run[1]
+    preview = m["dynamic_fault_preview_mpc"]
+    change = {k: preview[k] / m["passive"][k] - 1.0 for k in TABLE2}
+    assert change["body_acc_rms"] <= -0.60, change
+    assert all(c < 0 for c in change.values()), change
+    assert preview["road_known"] and preview["mpc"] == "preview"
+    assert preview["mpc_status_counts"]["optimal"] == 401 and preview["u_max"] <= 1500.0
+    assert change["body_acc_rms"] > 0.3375 / 1.511 - 1 - 0.05
