@@ -86,6 +86,16 @@ def _file(name: str) -> str:
     return re.sub(r"[^\w.-]", "_", name.removeprefix("axis:"))
 
 
+def _tick(value) -> object:
+    """An axis value as a figure's tick: a table (a road, a fault: a dict once read back from
+    Parquet, its absent keys ``None``) as its values (``bump 0.03 1.0 20.0 0.5``), anything
+    else as it is."""
+    if isinstance(value, dict):
+        return " ".join(f"{v:g}" if isinstance(v, float) else str(v)
+                        for v in value.values() if v is not None)
+    return value
+
+
 def figures(df: pd.DataFrame, out: Path) -> list[Path]:
     """Draw the figures of the module docstring into ``out``; return their paths.
 
@@ -96,8 +106,9 @@ def figures(df: pd.DataFrame, out: Path) -> list[Path]:
     out : Path
         Folder.
     """
-    red = reductions(df)
     axes = _axes(df)
+    red = reductions(df)
+    red = red.assign(**{a: red[a].map(_tick) for a in axes})  # tables group by their text
     names = json.loads((out / "axes.json").read_text()) if (out / "axes.json").is_file() else {}
 
     def label(axis: str) -> str:
@@ -109,6 +120,8 @@ def figures(df: pd.DataFrame, out: Path) -> list[Path]:
         for name, rows in red.groupby("variant", sort=False):
             m = rows.groupby(axis, sort=True)["reduction"].median()
             ax.plot([str(v) for v in m.index], 100 * m.to_numpy(), "o-", label=name)
+        if max(len(str(v)) for v in red[axis]) > 8:
+            ax.tick_params(axis="x", labelrotation=30, labelsize=7)
         ax.axhline(0, color="k", lw=0.6)
         ax.set_xlabel(label(axis))
         ax.set_ylabel("body-acceleration RMS against passive [%]")

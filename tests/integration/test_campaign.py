@@ -121,6 +121,35 @@ def test_the_report_summarizes_and_draws(pool_run, capsys):
         assert (folder / name).stat().st_size > 1000
 
 
+def test_a_campaign_over_tables_reports_and_draws_them(tmp_path, capsys):
+    """Axes whose values are tables (roads, faults: examples/validation.toml's) come back
+    from Parquet as dicts with the other tables' keys absent; the campaign's report groups
+    and draws them by their values (it stopped with pandas' "unhashable type: 'dict'")."""
+    campaign = """
+base = "base.toml"
+variants = ["passive", "offline"]
+combine = "zip"
+[[axes]]
+key = "road"
+values = [{ kind = "bump", amplitude = 0.05, length = 2.0, speed_kmh = 30.0 },
+          { kind = "iso8608", road_class = "B", speed_kmh = 60.0, seed = 2 }]
+[[axes]]
+key = "faults.0"
+values = [{ kind = "bias", sensor = 1, value = 0.02, start = 0.3 },
+          { kind = "stuck", sensor = 1, start = 0.3 }]
+"""
+    c = write(tmp_path, stop=0.3, campaign=campaign)
+    assert orftpc(["campaign", str(c), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "2 points, 0 failed" in text and next(
+        r for r in text.splitlines() if r.startswith("offline")).split()[1:3] == ["2", "0"]
+    for name in ("reduction_vs_road.png", "reduction_vs_faults.0.png", "heatmap.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 1000
+    from orftpc_cosim.app.report import _tick
+
+    assert _tick({"kind": "bump", "amplitude": 0.05, "road_class": None}) == "bump 0.05"
+
+
 def test_the_pareto_report_lists_the_front_and_the_choice(pool_run, capsys):
     """Every front row is printed with its axes and its six changes (the RMS change equal to
     the one computed here from the rows), the choice (or none) is said, the figure drawn."""
