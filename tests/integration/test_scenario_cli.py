@@ -18,8 +18,9 @@ def test_paper_scenario_parses():
 
 
 def test_the_paper_scenario_uses_the_validated_tuning_and_the_old_defaults_stay_reachable():
-    """examples/paper.toml's dynamic_fault is examples/paper_untuned.toml's
-    dynamic_fault_tuned (the tuning examples/validation.toml validates), setting for setting;
+    """examples/paper.toml's dynamic_fault and dynamic_fault_preview_mpc are
+    examples/paper_untuned.toml's dynamic_fault_tuned and dynamic_fault_preview_mpc_tuned (the
+    tuning examples/validation.toml validates), setting for setting;
     paper_untuned.toml's dynamic_fault keeps the earlier defaults (method.md 7.2's
     normalization, no stroke limit) and every variant of paper.toml is in it."""
     from dataclasses import asdict
@@ -30,6 +31,8 @@ def test_the_paper_scenario_uses_the_validated_tuning_and_the_old_defaults_stay_
     untuned = {v.name: v for v in load_scenario("examples/paper_untuned.toml").variants}
     assert asdict(paper["dynamic_fault"].settings) == asdict(
         untuned["dynamic_fault_tuned"].settings)
+    assert asdict(paper["dynamic_fault_preview_mpc"].settings) == asdict(
+        untuned["dynamic_fault_preview_mpc_tuned"].settings)
     assert paper["dynamic_fault"].settings.stroke_limit == 0.045
     old = untuned["dynamic_fault"].settings
     assert old.stroke_limit is None and old.state_scale == list(QUARTER_CAR_SX)
