@@ -8,11 +8,12 @@ disturbance scale, the output bounds, the tightening) entering the conic program
     b(p) = b_0 + B_p p, \quad A(p) = A_0 + \sum_k p_k \Delta A_k, \qquad
     \min c^T z \;\text{s.t.}\; A(p) z + s = b(p),\; s \in \mathcal K.
 
-:class:`CompiledProblem` extracts ``c``, ``A_0``, the cones, ``b_0``, ``B_p`` (one column per
-parameter entry, by differences at unit parameters) and the few ``Delta A_k`` that are not zero
-(the state's norm in the input LMI), and solves with Clarabel directly: one small product per
-sample instead of cvxpy's canonicalization. This module is the only user of cvxpy's
-internals (``get_problem_data``, the parameter map); only the compilation imports cvxpy, so
+:class:`CompiledProblem` extracts ``c`` (and a quadratic objective's ``P``: no parameter may
+enter the objective), ``A_0``, the cones, ``b_0``, ``B_p`` (one column per parameter entry, by
+differences at unit parameters) and the ``Delta A_k`` that are not zero (the state's norm in
+the input LMI; the preview MPC's scheduling weights), and solves with Clarabel directly: one
+small product per sample instead of cvxpy's canonicalization. This module is the only user of
+cvxpy's internals (``get_problem_data``, the parameter map); only the compilation imports cvxpy, so
 a compiled problem loads and solves with numpy, scipy and Clarabel alone (a designed
 controller's pickle, :mod:`~orftpc_cosim.control.online`). It sits beside
 :mod:`~orftpc_cosim.sdp`, below both the designs that use it (the observer's, through the
@@ -114,7 +115,7 @@ class CompiledProblem:
     Parameters
     ----------
     problem : cvxpy.Problem
-        DPP-compliant, its parameters entering only the constant vector (affinely).
+        DPP-compliant, its parameters entering the constraints affinely (not the objective).
     parameters : list of cvxpy.Parameter
         In the order :meth:`solve` takes their values; scalars or vectors.
     fixed : dict, optional
@@ -132,21 +133,28 @@ class CompiledProblem:
         pp = data[cp.settings.PARAM_PROB]
         fixed = {p.id: np.array(v) for p, v in (fixed or {}).items()}
         sizes = [p.size for p in parameters]
+        quadratic = data.get("P") is not None
 
         def b_of(values):
             given = {p.id: np.asarray(v, float).reshape(p.shape) if p.shape else np.array(v)
                      for p, v in zip(parameters, values)}
-            return pp.apply_parameters({**given, **fixed})
+            out = pp.apply_parameters({**given, **fixed}, quad_obj=quadratic)
+            return out if quadratic else (None, *out)
 
         zero = [np.zeros(p.shape) if p.shape else 0.0 for p in parameters]
-        _, _, A0, b0 = b_of(zero)
+        P0, q0, d0, A0, b0 = b_of(zero)
         A0 = sparse.csc_matrix(A0)
+        P0 = sparse.csc_matrix(P0) if quadratic else sparse.csc_matrix((A0.shape[1],) * 2)
         cols, self.dA = [], []
         for k, p in enumerate(parameters):
             for e in (np.eye(p.size) if p.shape else [1.0]):
                 values = list(zero)
                 values[k] = e
-                _, _, Ak, bk = b_of(values)
+                Pk, qk, dk, Ak, bk = b_of(values)
+                if not np.array_equal(qk, q0) or dk != d0 or (
+                        quadratic and abs(sparse.csc_matrix(Pk) - P0).sum() > 0):
+                    raise SettingError(f"parameter {p.name()!r} enters the objective; "
+                                       "expected it in the constraints only")
                 cols.append(bk - b0)
                 delta = sparse.csc_matrix(Ak) - A0
                 delta.eliminate_zeros()
@@ -156,11 +164,32 @@ class CompiledProblem:
         self.Bp = np.column_stack(cols) if cols else np.zeros((b0.size, 0))
         self.n_parameters = sum(sizes)
         self.columns = pp.var_id_to_col
-        self.c, self.A0 = data["c"], sparse.csc_matrix(-A0)
+        self.c, self.A0, self.P, self.offset = data["c"], sparse.csc_matrix(-A0), P0, float(d0)
+        self._on_pattern()
         #: The cone (:class:`Cones`).
         self.dims = Cones.of(data[ConicSolver.DIMS])
         #: Clarabel's settings (attribute name -> value).
         self.solver_options = dict(solver_options or {})
+
+    def _on_pattern(self) -> None:
+        """``A(p)``'s entries on one sparsity pattern, ``a_0 + G p`` (the union of ``A_0``'s and
+        every ``Delta A_k``'s): one product per solve however many parameters enter ``A``."""
+        pattern = abs(self.A0)
+        for _, dA in self.dA:
+            pattern = pattern + abs(dA)
+        pattern = sparse.csc_matrix(pattern)
+        pattern.sort_indices()
+        rows = pattern.indices
+        cols = np.repeat(np.arange(pattern.shape[1]), np.diff(pattern.indptr))
+
+        def entries(M) -> np.ndarray:
+            return np.asarray(sparse.csc_matrix(M)[rows, cols]).ravel()
+
+        self._pattern = (pattern.indices.copy(), pattern.indptr.copy(), pattern.shape)
+        self._a0 = entries(self.A0)
+        self._k = np.array([k for k, _ in self.dA], int)
+        self._G = sparse.csc_matrix(np.column_stack([entries(dA) for _, dA in self.dA])) \
+            if self.dA else None
 
     def data(self, values: np.ndarray) -> tuple:
         """``A(p)`` (sparse) and ``b(p)`` at the parameter values.
@@ -170,10 +199,9 @@ class CompiledProblem:
         values : ndarray
             The parameters' values, concatenated.
         """
-        A = self.A0
-        for k, dA in self.dA:
-            A = A + values[k] * dA
-        return A, self.b0 + self.Bp @ values
+        a = self._a0 if self._G is None else self._a0 + self._G @ values[self._k]
+        indices, indptr, shape = self._pattern
+        return sparse.csc_matrix((a, indices, indptr), shape=shape), self.b0 + self.Bp @ values
 
     def solve(self, values: np.ndarray) -> Solve:
         """Solve at the parameter values (concatenated in the order of ``parameters``).
@@ -190,10 +218,21 @@ class CompiledProblem:
         for k, v in self.solver_options.items():
             setattr(settings, k, v)
         A, b = self.data(values)
-        P = sparse.csc_matrix((self.c.size, self.c.size))
-        sol = clarabel.DefaultSolver(P, self.c, A, b, self.dims.clarabel(), settings).solve()
+        sol = clarabel.DefaultSolver(self.P, self.c, A, b, self.dims.clarabel(),
+                                     settings).solve()
         return Solve(np.asarray(sol.x), str(sol.status), float(sol.solve_time),
                      int(sol.iterations))
+
+    def objective(self, x: np.ndarray) -> float:
+        """The problem's objective at solution vector ``x``: ``c^T x + x^T P x / 2`` and
+        cvxpy's constant offset.
+
+        Parameters
+        ----------
+        x : ndarray
+            A solution vector.
+        """
+        return float(self.c @ x + 0.5 * x @ (self.P @ x) + self.offset)
 
     def value(self, variable: cp.Variable, x: np.ndarray) -> np.ndarray:
         """The entries of ``variable`` in the solution vector ``x`` (column-major, as cvxpy
@@ -210,9 +249,15 @@ class CompiledProblem:
         return x[c:c + variable.size].reshape(variable.shape, order="F")
 
 
-def _clarabel_outcome(status: str) -> str:
+def clarabel_outcome(status: str) -> str:
     """Clarabel's status as a candidate's outcome (:class:`~orftpc_cosim.control.solution.
-    Candidate`)."""
+    Candidate`).
+
+    Parameters
+    ----------
+    status : str
+        Clarabel's status (``"Solved"``, ``"AlmostSolved"``, ...).
+    """
     if status == "Solved":
         return "solved"
     if status == "AlmostSolved":
@@ -247,5 +292,5 @@ class ClarabelSolver:
             Ignored.
         """
         s = self.compiled.solve(values)
-        return self.layout.candidate(s.x, _clarabel_outcome(s.status), s.solver_time,
+        return self.layout.candidate(s.x, clarabel_outcome(s.status), s.solver_time,
                                      s.iterations, "clarabel")

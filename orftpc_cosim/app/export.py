@@ -171,8 +171,8 @@ def _rewrite(fmu: Path, target: Path, patch, extra: dict[str, str] | None = None
 def host_needs(settings) -> str:
     """What the Python that runs a block FMU must have: numpy and scipy; clarabel for an
     online or hybrid MPC (which carries its compiled program: no cvxpy); numba for its
-    interior-point solver and for the hybrid MPC's reduced solver; cvxpy and clarabel for the
-    preview MPC (its program is built on the first sample).
+    interior-point solver and for the hybrid MPC's reduced solver (the preview MPC carries its
+    compiled program too, solved by Clarabel).
 
     Parameters
     ----------
@@ -180,9 +180,7 @@ def host_needs(settings) -> str:
         The controller's settings; ``None`` for a block without (the faults, the road).
     """
     mpc = getattr(settings, "mpc", "")
-    if mpc == "preview":
-        return "numpy, scipy, cvxpy and clarabel"
-    if mpc not in ("online", "hybrid"):
+    if mpc not in ("online", "hybrid", "preview"):
         return "numpy and scipy"
     if mpc == "hybrid" or getattr(settings, "solver", "") == "ipm":
         return "numpy, scipy, clarabel and numba"

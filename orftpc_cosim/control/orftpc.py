@@ -248,8 +248,8 @@ def design_controller(model: LPVModel, settings: ORFTPCSettings) -> ORFTPC:
         xT = np.linalg.solve(n.Sx, np.asarray(s.offline_state, float))
         terminal = designed(terminal_solution, *args, xT, performance=perf)
         problem = mpc_problem(*args, performance=perf, **extra)
-        return ORFTPC(n, observer, PreviewMPC(problem, n.D, terminal, n.weights,
-                                              s.preview_horizon), s, record)
+        mpc = designed(PreviewMPC, problem, n.D, terminal, n.weights, s.preview_horizon)
+        return ORFTPC(n, observer, mpc, s, record)
     if s.mpc == "offline":
         x1 = np.linalg.solve(n.Sx, np.asarray(s.offline_state, float))
         mpc = designed(OfflineRobustMPC, *args,

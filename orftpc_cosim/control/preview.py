@@ -31,8 +31,10 @@ against a linear program). ``rho_0`` is the estimate's scheduling and
 ``rho_i`` that of the previous sample's plan shifted by one (the quasi-LPV prediction of the
 cubic spring).
 
-The program is a second-order cone program, built once with ``x_0``, ``rho`` and the road
-terms ``sum_r rho_{i,r} D_r w_i`` as parameters, solved by Clarabel. Its objective is strictly
+The program is a second-order cone program with a quadratic objective, built once with
+``x_0``, ``rho`` and the road terms ``sum_r rho_{i,r} D_r w_i`` as parameters and compiled for
+Clarabel (:class:`~orftpc_cosim.compiled.CompiledProblem`: a sample needs numpy, scipy and
+Clarabel, not cvxpy). Its objective is strictly
 convex in ``u`` (``R > 0``, every other term convex in ``u``), so the input sequence it applies is
 unique: rounding moves it by the solver's tolerance, not along a flat optimum.
 """
@@ -44,6 +46,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from orftpc_cosim.compiled import clarabel_outcome
+from orftpc_cosim.control.lmi import Entry
 from orftpc_cosim.control.problem import MPCProblem
 from orftpc_cosim.control.solution import LMISolution, MPCSolution
 from orftpc_cosim.errors import DimensionError, SettingError
@@ -52,8 +56,8 @@ from orftpc_cosim.errors import DimensionError, SettingError
 #: tolerance (Clarabel's is 1e-8), not a relaxation: the counts in the metrics do not move
 #: with rounding.
 TOLERANCE = 1e-6
-#: cvxpy's status -> the sample's status (anything else: ``"stall"``).
-STATUSES = {"optimal": "optimal", "optimal_inaccurate": "inaccurate"}
+#: Clarabel's outcome -> the sample's status (anything else: ``"stall"``).
+STATUSES = {"solved": "optimal", "inaccurate": "inaccurate"}
 
 
 class PreviewMPC:
@@ -95,37 +99,34 @@ class PreviewMPC:
         self.F = np.asarray(terminal.F, float).copy()
         self.gamma = float("nan")
         self._plan: np.ndarray | None = None  # the last sample's predicted states x_1..x_N
-        self._program = None
+        self._compile()
 
-    def __getstate__(self) -> dict:
-        """The state without the cvxpy program (rebuilt on the first solve)."""
-        return {k: v for k, v in self.__dict__.items() if k != "_program"}
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        self._program = None
-
-    def program(self):
-        """The cvxpy program of the module docstring and its parameters and variables, built
-        on the first call: ``(problem, x0, rho, d, u, x, sigma)``."""
-        if self._program is not None:
-            return self._program
+    def _compile(self) -> None:
+        """Build the cvxpy program of the module docstring with ``x_0``, ``rho`` and the road
+        terms as parameters, and compile it for Clarabel
+        (:class:`~orftpc_cosim.compiled.CompiledProblem`): a sample is then one product and
+        one Clarabel solve, without cvxpy. The performance output is a variable ``z_i`` equal
+        to its scheduled row, so that no parameter enters the quadratic objective."""
         import cvxpy as cp
+
+        from orftpc_cosim.compiled import CompiledProblem
 
         p, N, nx, nr = self.p, self.horizon, self.nx, len(self.p.A)
         x0 = cp.Parameter(nx, name="x0")
-        rho = cp.Parameter((N, nr), nonneg=True, name="rho")
+        rho = cp.Parameter((N, nr), name="rho")
         d = cp.Parameter((N, nx), name="road")
         u = cp.Variable((N, self.nu), name="u")
         x = cp.Variable((N + 1, nx), name="x")
-        sigma = cp.Variable(2, nonneg=True, name="sigma")
-        cons = [x[0] == x0, cp.abs(u) <= 1.0]
-        cost = 0
+        sigma = cp.Variable(2, name="sigma")  # no attribute: cvxpy would substitute it
+        cons = [x[0] == x0, cp.abs(u) <= 1.0, sigma >= 0]
+        cost = cp.sum_squares(x[:N] @ p.Qh.T) + cp.sum_squares(u @ p.Rh.T)
+        if p.Cp:
+            z = cp.Variable((N, p.Cp[0].shape[0]), name="z_p")
+            cost += cp.sum_squares(z)
         for i in range(N):
-            cost += cp.sum_squares(p.Qh @ x[i]) + cp.sum_squares(p.Rh @ u[i])
             if p.Cp:
-                cost += cp.sum_squares(sum(rho[i, r] * (p.Cp[r] @ x[i] + p.Dp[r] @ u[i])
-                                           for r in range(nr)))
+                cons.append(z[i] == sum(rho[i, r] * (p.Cp[r] @ x[i] + p.Dp[r] @ u[i])
+                                        for r in range(nr)))
             cons.append(x[i + 1] == sum(rho[i, r] * (p.A[r] @ x[i] + p.B[r] @ u[i])
                                         for r in range(nr)) + d[i])
             if p.nz:
@@ -134,8 +135,9 @@ class PreviewMPC:
         cons.append(tail <= 1.0 + sigma[1])
         problem = cp.Problem(cp.Minimize(cost + self.terminal.gamma * tail
                                          + p.slack_weight * cp.sum(sigma)), cons)
-        self._program = (problem, x0, rho, d, u, x, sigma)
-        return self._program
+        self._compiled = CompiledProblem(problem, [x0, rho, d])
+        at = self._compiled.columns
+        self._u, self._x, self._sigma = (Entry(at[v.id], v.shape) for v in (u, x, sigma))
 
     def schedule(self, x: np.ndarray) -> np.ndarray:
         """``rho_i`` along the prediction (module docstring): ``rho_0`` the estimate's, ``rho_i``
@@ -167,35 +169,25 @@ class PreviewMPC:
             The road inputs ``w_0 .. w_{N-1}`` (normalized).
         """
         start = time.perf_counter()
-        problem, x0, rho, d, u, xs, sigma = self.program()
         x = np.asarray(x, float).reshape(self.nx)
         road = np.asarray(road, float).reshape(self.horizon, self.nw)
         R = self.schedule(x)
-        x0.value, rho.value = x, R
-        d.value = np.array([sum(r * (D @ w) for r, D in zip(Ri, self.D))
-                            for Ri, w in zip(R, road)])
-        from cvxpy.error import SolverError
-
-        try:
-            problem.solve(solver="CLARABEL")
-            status = STATUSES.get(problem.status, "stall")
-        except SolverError:
-            status = "stall"
-        if status == "stall" or u.value is None:
-            status, u0 = "stall", self.F @ x
-            self._plan, slack = None, 0.0
+        d = np.array([sum(r * (D @ w) for r, D in zip(Ri, self.D)) for Ri, w in zip(R, road)])
+        # the parameters in the order compiled, each flattened row by row
+        sol = self._compiled.solve(np.concatenate([x, R.ravel(), d.ravel()]))
+        status = STATUSES.get(clarabel_outcome(sol.status), "stall")
+        if status == "stall":
+            u0, self._plan, slack = self.F @ x, None, 0.0
         else:
-            u0 = u.value[0]
-            self._plan = xs.value[1:].copy()
-            self.gamma = float(problem.value)
-            relaxed = float(sigma.value[0]) if self.p.nz else 0.0
+            u0 = self._u.read(sol.x)[0]
+            self._plan = self._x.read(sol.x)[1:].copy()
+            self.gamma = self._compiled.objective(sol.x)
+            relaxed = float(self._sigma.read(sol.x)[0]) if self.p.nz else 0.0
             slack = relaxed * float(np.max(self.p.zmax)) if relaxed > TOLERANCE else 0.0
         clipped = bool(np.any(np.abs(u0) > 1.0 + TOLERANCE))
-        stats = problem.solver_stats if status != "stall" else None
         return MPCSolution(u=np.clip(u0, -1.0, 1.0), F=self.F.copy(), gamma=self.gamma,
                            status=status, solve_time=time.perf_counter() - start,
-                           solver_time=float(getattr(stats, "solve_time", 0.0) or 0.0),
-                           iterations=int(getattr(stats, "num_iters", 0) or 0),
+                           solver_time=sol.solver_time, iterations=sol.iterations,
                            certified=status == "optimal", slack=slack,
                            path="clarabel" if status != "stall" else "", clipped=clipped)
 

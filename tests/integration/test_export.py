@@ -28,7 +28,7 @@ PAPER = ROOT / "examples" / "paper.toml"
 #: The online and hybrid variants over the first 1.5 s (the bump and the first half second of
 #: the fault) keep the suite short; the offline one runs the whole scenario. The hybrid one
 #: ahead runs its worker thread inside the exported FMU; the preview MPC's road block outputs
-#: the preview, its controller builds its cvxpy program inside the FMU.
+#: the preview, its controller solves its compiled program inside the FMU.
 CASES = {"dynamic_fault_offline": 4.0, "dynamic_fault": 1.5, "dynamic_fault_hybrid": 1.5,
          "dynamic_fault_hybrid_ahead": 1.5, "dynamic_fault_preview_mpc": 1.5}
 
@@ -151,7 +151,7 @@ def test_the_host_needs_numba_only_with_the_interior_point_solver():
     assert host_needs(ORFTPCSettings(mpc="online")) == host_needs(replace(online, solver="ipm"))
     assert host_needs(replace(online, mpc="offline", solver="ipm")) == "numpy and scipy"
     assert host_needs(replace(online, mpc="hybrid")) == "numpy, scipy, clarabel and numba"
-    assert host_needs(replace(online, mpc="preview")) == "numpy, scipy, cvxpy and clarabel"
+    assert host_needs(replace(online, mpc="preview")) == "numpy, scipy and clarabel"
     assert host_needs(None) == "numpy and scipy"
 
 
@@ -185,9 +185,9 @@ def test_the_controllers_load_with_what_their_model_description_names(exports):
     """The designed controllers unpickle and sample with what the host needs
     (:func:`host_needs`) and nothing else of the package's: the offline one with cvxpy,
     clarabel, pandas and fmpy unimportable, the online (ipm) and hybrid ones with cvxpy, pandas
-    and fmpy unimportable, the preview one with numba, pandas and fmpy unimportable; with
-    numba blocked too, the online one fails naming numba, and the preview one without cvxpy
-    fails naming cvxpy."""
+    and fmpy unimportable, the preview one with cvxpy, numba, pandas and fmpy unimportable;
+    with numba blocked too, the online one fails naming numba, and the preview one without
+    clarabel fails naming clarabel."""
     def sample(variant: str, *blocked: str) -> subprocess.CompletedProcess:
         fmu = exports[variant, 2] / "ORFTPCController.fmu"
         return subprocess.run([sys.executable, "-c", CHECK, str(fmu), *blocked],
@@ -196,14 +196,15 @@ def test_the_controllers_load_with_what_their_model_description_names(exports):
     for variant, blocked in (("dynamic_fault_offline", ("cvxpy", "clarabel", "pandas", "fmpy")),
                              ("dynamic_fault", ("cvxpy", "pandas", "fmpy")),
                              ("dynamic_fault_hybrid", ("cvxpy", "pandas", "fmpy")),
-                             ("dynamic_fault_preview_mpc", ("numba", "pandas", "fmpy"))):
+                             ("dynamic_fault_preview_mpc",
+                              ("cvxpy", "numba", "pandas", "fmpy"))):
         r = sample(variant, *blocked)
         assert r.returncode == 0, r.stderr
         assert abs(float(r.stdout)) > 0.0
     r = sample("dynamic_fault", "cvxpy", "numba")
     assert r.returncode != 0 and "numba" in r.stderr.splitlines()[-1]
-    r = sample("dynamic_fault_preview_mpc", "cvxpy")
-    assert r.returncode != 0 and "cvxpy" in r.stderr.splitlines()[-1]
+    r = sample("dynamic_fault_preview_mpc", "clarabel")
+    assert r.returncode != 0 and "clarabel" in r.stderr.splitlines()[-1]
 
 
 def test_the_fmu_bundles_the_package_sources(exports):

@@ -137,10 +137,13 @@ class _Recording:
     """A stand-in for a designed ORFTPC: records what ``step`` is given and returns fixed
     diagnostics, so that the slave's port mapping is tested alone."""
 
-    def __init__(self, observer=True):
+    def __init__(self, observer=True, mpc="online"):
         from types import SimpleNamespace
 
+        from orftpc_cosim.control.settings import ORFTPCSettings
+
         self.model = SimpleNamespace(nx=4, ny=2, n_vertices=2)
+        self.settings = ORFTPCSettings(mpc=mpc, preview_horizon=4)
         self.observer = object() if observer else None
         self.u_limit, self.enabled = 1500.0, True
         self.calls = []
@@ -157,9 +160,10 @@ class _Recording:
 
 def test_the_controller_slave_maps_ports_to_the_controllers_arrays():
     """``ORFTPCController``: the measurements reach ``step`` in sensor order whatever order the
-    master sets them in, ``w`` only with preview; the outputs are the diagnostics by name
-    (status and path as their trace codes, gamma 0 until one is certified); the tunables
-    reach the controller; the observer-less slave reads ``x[i]``."""
+    master sets them in, ``w`` only with preview (and the road ahead, in order, with the
+    preview MPC); the outputs are the diagnostics by name (status and path as their trace
+    codes, gamma 0 until one is certified); the tunables reach the controller; the
+    observer-less slave reads ``x[i]``."""
     from orftpc_cosim.blocks.controller import ORFTPCController
     from orftpc_cosim.control.solution import SOLVE_PATHS, STATUS_CODES
 
@@ -170,7 +174,7 @@ def test_the_controller_slave_maps_ports_to_the_controllers_arrays():
     slave.set_inputs({"w": 0.3, "y_f[2]": -2.0, "y_f[1]": 7.0})
     (y, w), = c.calls
     np.testing.assert_array_equal(y, [7.0, -2.0])
-    assert w == 0.3
+    assert w == [0.3]
     out = slave.get_outputs()
     assert out == {"u": 42.0, "mpc_status": float(STATUS_CODES["inaccurate"]), "gamma": 0.0,
                    "rho[1]": 0.25, "rho[2]": 0.75, "xhat[1]": 1.0, "xhat[2]": 2.0,
@@ -186,3 +190,10 @@ def test_the_controller_slave_maps_ports_to_the_controllers_arrays():
     (y, w), = plain.controller.calls
     np.testing.assert_array_equal(y, [1.0, 2.0, 3.0, 4.0])
     assert w is None
+    ahead = ORFTPCController("controller", _Recording(mpc="preview"), preview=True)
+    assert list(ahead.inputs) == ["y_f[1]", "y_f[2]", "w", "w_ahead[1]", "w_ahead[2]",
+                                  "w_ahead[3]"]
+    ahead.set_inputs({"w_ahead[3]": 4.0, "w": 1.0, "w_ahead[1]": 2.0, "w_ahead[2]": 3.0,
+                      "y_f[1]": 0.0, "y_f[2]": 0.0})
+    (_, w), = ahead.controller.calls
+    assert w == [1.0, 2.0, 3.0, 4.0]

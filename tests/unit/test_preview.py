@@ -123,8 +123,8 @@ def test_a_stroke_limit_that_can_be_kept_is_kept_over_the_whole_plan():
 
 def test_the_schedule_follows_the_last_plan_and_the_controller_pickles():
     """``rho_0`` from the estimate, ``rho_i`` from the previous plan shifted by one sample;
-    a pickled controller (a campaign's worker, an exported FMU) rebuilds its program and
-    gives the same input."""
+    a pickled controller (a campaign's worker, an exported FMU) carries its compiled program
+    and gives the same input to the bit."""
     mpc, *_ = preview_mpc()
     mpc.weights = lambda x: np.array([x[2] ** 2])
     x0 = np.array([0.5, -1.0, 0.3, 0.2])
@@ -135,9 +135,8 @@ def test_the_schedule_follows_the_last_plan_and_the_controller_pickles():
     np.testing.assert_allclose(R, np.r_[0.09, plan[1:, 2] ** 2])
     mpc, *_ = preview_mpc()
     copy = pickle.loads(pickle.dumps(mpc))
-    assert copy._program is None
     a, b = mpc.solve(x0, bump_preview(0.1)), copy.solve(x0, bump_preview(0.1))
-    assert a.u[0] == pytest.approx(b.u[0], abs=1e-9)
+    assert a.u[0] == b.u[0] and a.status == b.status == "optimal"
 
 
 def test_bad_arguments_name_what_is_wrong():
