@@ -1,6 +1,7 @@
 """PreviewMPC (method.md 5.5) against independent computations: scipy's bounded least squares
 and linear programming on the lifted prediction, the road block's preview, and the design."""
 
+import copy
 import pickle
 
 import numpy as np
@@ -164,14 +165,17 @@ def test_the_road_block_outputs_the_velocities_of_the_steps_ahead():
 
 def test_the_designed_controller_reads_the_preview_and_applies_the_plans_first_input():
     """design_controller with mpc = "preview": the controller's step takes the road over the
-    horizon, feeds its first sample to the observer, and applies ``Su u_0`` of the plan."""
+    horizon in physical units and applies ``Su u_0`` of the plan of its MPC at ``Sx^-1 x``
+    (compared with a copy of that MPC taken before the step: the same program and
+    schedule)."""
     s = ORFTPCSettings(observer="true-state", preview=True, mpc="preview", preview_horizon=N,
                        offline_state=[-0.025, 0.94, -0.052, 0.2], state_scale=list(SX),
                        stroke_limit=0.045)
     model = quarter_car_lpv(QuarterCarParameters(Ns=2e5), 0.01, 0.2, np.eye(4)[[2, 3]])
     ctrl = design_controller(model, s)
     x = np.array([0.001, -0.1, 0.003, 0.01])
+    before = copy.deepcopy(ctrl.mpc)  # the step's solve moves the schedule to its plan
     u, d = ctrl.step(x, bump_preview(0.1))
-    sol = ctrl.mpc.solve(x / SX, bump_preview(0.1))  # the same program, the same plan
+    sol = before.solve(x / SX, bump_preview(0.1))
     assert d.status == "optimal"
     assert u[0] == pytest.approx(1500.0 * sol.u[0], abs=1e-5)
