@@ -33,8 +33,9 @@ method runs in the conic form of the compiled data
 (:class:`~orftpc_cosim.compiled.CompiledProblem`): from ``tau = f / nu`` at that
 point, ``tau`` divided by 10 per solve down to the fixed point, each solve damped Newton
 steps warm-started from the last. The self-concordant barrier makes Newton's method converge
-from any interior point, quadratically near the minimizer; it stops at a decrement of
-``NEWTON_TOL`` relative to the barrier's value, or where no step decreases it any more below
+from any interior point, quadratically near the minimizer, where it takes full steps without
+a line search (the barrier's own rounding would hide their decrease); it stops at a decrement
+of ``NEWTON_TOL`` relative to the barrier's value, or where no step lowers it any more below
 ``STALL_TOL`` (the accuracy the Newton system reaches on an ill-conditioned design: about
 1e-6 relative in the dynamic-fault observer's gains). No solver's optimum enters the result
 (Clarabel's own ``min f`` ends "inaccurate" or fails on these LMIs, and its exponential-cone
@@ -207,16 +208,23 @@ def _newton(problem: _Barrier, x: np.ndarray, inv_tau: float,
     ``A_v / s`` on the nonnegative entries), ``e`` the identities; the step solves
     ``R^T R dx = -grad`` with ``J D^-1 = Q R`` (QR of the column-scaled ``J``: the square
     root of the Hessian's condition; Cholesky of ``J^T J`` for the intermediate solves where
-    it succeeds). It is damped by ``1 / (1 + lambda)`` (``lambda^2 = -grad^T dx``, the
-    Newton decrement) while ``lambda > 1/4`` and
-    backtracked to stay interior and decrease ``phi`` strictly (a step that leaves it
-    unchanged in rounding is none); it stops when ``lambda^2 <= tol`` (relative to
-    ``|phi|``), or when no step decreases ``phi`` any more and ``lambda^2`` is below
-    :data:`STALL_TOL` (the accuracy the Newton system reaches).
+    it succeeds). While ``lambda > 1/4`` (``lambda^2 = -grad^T dx``, the Newton decrement)
+    it is damped by ``1 / (1 + lambda)`` and backtracked to stay interior and decrease
+    ``phi`` strictly (a step that leaves it unchanged in rounding is none). From
+    ``lambda <= 1/4`` on it is the full step, with no line search: for a self-concordant
+    ``phi`` the full step stays interior when ``lambda < 1`` and
+    ``lambda_+ <= (lambda / (1 - lambda))^2`` (Nesterov and Nemirovski 1994, theorem 2.2.2;
+    Boyd and Vandenberghe 2004, 9.6.4), whereas the rounding of ``phi`` itself (about 1e-9 of
+    ``|phi|`` on an ill-conditioned design, where ``b - A x`` cancels) can hide a decrease of
+    ``lambda^2 / 2`` and stall a line search short of the minimizer. It stops when
+    ``lambda^2 <= tol`` (relative to ``|phi|``), or, below :data:`STALL_TOL`, when a full
+    step no longer lowers ``lambda^2`` or no damped step decreases ``phi`` (the accuracy the
+    Newton system reaches); a full step that does not lower ``lambda^2`` above it falls back
+    to the line search.
     """
     c, A, b, cone, blocks = problem
     m0 = cone.nonneg
-    dec = np.inf
+    dec = last = np.inf
     for step in range(1, MAX_NEWTON + 1):
         s = b - A @ x
         L = cone.factors(s)
@@ -247,6 +255,12 @@ def _newton(problem: _Barrier, x: np.ndarray, inv_tau: float,
         phi = inv_tau * (c @ x) + cone.barrier(s, L)
         if dec <= tol * max(1.0, abs(phi)):
             return x, step
+        if dec <= 0.0625:  # lambda <= 1/4: the full step while it lowers lambda (docstring)
+            if dec < last and cone.factors(b - A @ (x + dx)) is not None:
+                x, last = x + dx, dec
+                continue
+            if dec <= STALL_TOL * max(1.0, abs(phi)):
+                return x, step  # no lower: the accuracy of the Newton system
         t = 1.0 / (1.0 + np.sqrt(max(dec, 0.0))) if dec > 0.0625 else 1.0
         while t > 1e-10:
             xn = x + t * dx

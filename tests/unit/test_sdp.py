@@ -44,9 +44,9 @@ def test_a_symmetric_variable_is_symmetric():
     np.testing.assert_array_equal(S.value, S.value.T)
 
 
-def _model(scale=1.0, rng=None, sx=QUARTER_CAR_SX):
-    m = quarter_car_lpv(QuarterCarParameters(Ns=2e5), 0.01, 0.2, np.array([[0, 0, 1.0, 0],
-                                                                             [0, 0, 0, 1.0]]))
+def _model(scale=1.0, rng=None, sx=QUARTER_CAR_SX, **parameters):
+    m = quarter_car_lpv(QuarterCarParameters(Ns=2e5, **parameters), 0.01, 0.2,
+                        np.array([[0, 0, 1.0, 0], [0, 0, 0, 1.0]]))
     Sy = [np.max(np.abs(r) * np.array(sx)) for r in m.C]
     m = m.normalized(sx, [1500.0], [1.0], Sy)
     if rng is None:
@@ -108,3 +108,30 @@ def test_a_design_whose_barrier_reaches_the_rounding_floor_ends_there():
     for La, Lb in zip(a.L, b.L):
         np.testing.assert_allclose(La, Lb, rtol=0, atol=1e-8 * np.max(np.abs(La)))
     assert a.gamma == pytest.approx(b.gamma, rel=1e-9)
+
+
+def test_a_design_whose_barrier_rounds_above_its_decrement_takes_full_newton_steps():
+    """A point of examples/validation.toml (body mass 875.7 kg) with tire-deflection scale
+    0.0018, body-velocity scale 0.05 and noise weight 0.05: near the minimizer the rounding
+    of the barrier's value (about 5e-6 of 9.4e3) exceeds the decrease a Newton step makes
+    (half the decrement, 1.1e-6), so a line search on it found no step and whether the
+    design stopped with "did not converge in 3 steps (decrement 2.28e-06)" depended on the
+    data's rounding (it did on the exact data and on one of three 1e-12 perturbations).
+    Within lambda <= 1/4 the full step needs no line search (self-concordance,
+    sdp._newton). On the exact data and on three perturbations the design is certified,
+    its gains agree to 1e-8 and its gamma to 1e-9, and gamma lies within 1 / (1 - delta) of
+    Clarabel's least gamma, solved independently."""
+    w = ObserverWeights(fault_increment=[10.0, 0.001], noise=0.05)
+    sx = (0.0018, 0.1, 0.01, 0.05)
+    a, *others = [design_observer(_model(rng=rng, sx=sx, ms=875.7), "dynamic-fault", w)
+                  for rng in (None, *(np.random.default_rng(k) for k in (1, 2, 3)))]
+    assert a.status == "optimal" and a.margin > 0
+    for b in others:
+        assert b.status == "optimal" and b.margin > 0
+        for La, Lb in zip(a.L, b.L):
+            np.testing.assert_allclose(La, Lb, rtol=0, atol=1e-8 * np.max(np.abs(La)))
+        assert a.gamma == pytest.approx(b.gamma, rel=1e-9)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(design, "solve_well_posed", None)  # the method.md form never calls it
+        ref = _reference_gamma(_model(sx=sx, ms=875.7), w)
+    assert ref * (1 - 2e-4) <= a.gamma <= ref / (1 - design.OBSERVER_DELTA) * (1 + 2e-4)
