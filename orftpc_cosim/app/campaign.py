@@ -364,8 +364,9 @@ def run_point(task: Task) -> list[dict]:
             rows.append({**base, "variant": name, **_flat(res.metrics[name]),
                          "wall_time_s": wall, "error": ""})
     except (OrftpcError, ValueError, RuntimeError, ArithmeticError) as e:
-        rows = _failed(task, f"{type(e).__name__}: {e}".splitlines()[0],
-                       time.perf_counter() - t0)
+        # one line for the table, every problem kept ("2 problems: - ... - ...")
+        error = " ".join(line.strip() for line in f"{type(e).__name__}: {e}".splitlines())
+        rows = _failed(task, error, time.perf_counter() - t0)
     _store(task, rows)
     with open(Path(task.out) / "runs.log", "a") as log:  # one line per completed run
         log.write(f"{task.key}\n")

@@ -337,3 +337,20 @@ def _alive(pid: int) -> bool:
     except OSError:
         return False
     return state != "Z"
+
+
+def test_a_failed_point_keeps_every_problem_in_its_one_line(tmp_path):
+    """A point where two variants cannot be designed (an observer decay rate no gain
+    reaches) fails alone, and its row's error names both on one line (it kept the first
+    line only, "2 problems:", and lost what they were)."""
+    (tmp_path / "base.toml").write_text(BASE.format(stop=0.2) + (
+        '[[variants]]\nname = "online"\nobserver = "dynamic-fault"\n'))
+    (tmp_path / "c.toml").write_text(
+        'base = "base.toml"\nvariants = ["passive", "offline", "online"]\n'
+        '[[axes]]\nkey = "controller.decay"\nvalues = [1.0, 0.01]\n')
+    df = run_campaign(load_campaign(tmp_path / "c.toml"), tmp_path / "out", workers=1,
+                      progress=False).set_index("axis:controller.decay")
+    error = df.loc[0.01, "error"].iloc[0]
+    assert "\n" not in error and "2 problems" in error, error
+    assert "variant 'offline'" in error and "variant 'online'" in error, error
+    assert (df.loc[1.0, "error"] == "").all()
