@@ -56,8 +56,11 @@ from orftpc_cosim.control.reduced import combination, reduced_solve
 from orftpc_cosim.control.solution import STATUS_CODES, Candidate, MPCSolution
 from orftpc_cosim.errors import InfeasibleLMIError, SettingError
 
-#: The reduced solver's most Newton steps per sample.
-MAX_STEPS = 100
+#: The reduced solver's most Newton steps per sample (its answer, the centred fixed point of
+#: :func:`~orftpc_cosim.control.reduced.reduced_solve`, takes a median 22 and a 90th
+#: percentile 119 on the tuned paper scenario; one that runs out has none, and the full
+#: problem is solved instead).
+MAX_STEPS = 300
 
 
 class Library:
@@ -188,6 +191,9 @@ class HybridMPC:
         full.counts, full.paths = dict.fromkeys(full.counts, 0), dict.fromkeys(full.paths, 0)
         #: The combination (``lambda``) of the last reduced solve, its next warm start.
         self.lam = np.zeros(0)
+        #: The last reduced answer's ``t`` and ``|x|^2``: the next warm start's ``t``, scaled
+        #: by ``|x|^-2`` (the problem is homogeneous of degree two in ``x``).
+        self.t, self.t_norm = 0.0, 1.0
         self._reduce(states[0], np.zeros(0))  # compiled now (or loaded), not in a sample
         self.F = np.zeros((p.nu, p.nx))
         self.gamma, self.full_cost = float("nan"), float("inf")
@@ -255,8 +261,12 @@ class HybridMPC:
         """The reduced solve at ``x`` from ``warm``: its point, certified (as
         :meth:`_certified`) or ``None``, and its Newton steps."""
         lib, k = self.library, self.library.count
-        lam, _, found, steps = reduced_solve(x, lib.gamma[:k], lib.M[:k], lib.U[:k], lib.W[:k],
-                                             self.rho, self.soft, warm, self.tol, MAX_STEPS)
+        wt = self.t * self.t_norm / (x @ x) if warm.shape[0] == k and self.t > 0 else 0.0
+        lam, _, found, steps, t = reduced_solve(x, lib.gamma[:k], lib.M[:k], lib.U[:k],
+                                                lib.W[:k], self.rho, self.soft, warm, self.tol,
+                                                MAX_STEPS, wt)
+        if found:
+            self.t, self.t_norm = t, x @ x
         return lam, self._certified(x, lam) if found else None, steps
 
     def _full(self, x: np.ndarray, sample: int) -> tuple:

@@ -46,6 +46,9 @@ QUADRATIC = 1e-1
 CENTERED = 1e-20
 #: ``t`` grows by this factor per centring.
 T_FACTOR = 20.0
+#: The relative distance of ``t`` to its fixed point ``2 m / (tol f(t))`` at which it is
+#: taken as reached (:func:`reduced_solve`).
+FIXED_POINT = 1e-9
 
 
 @jit
@@ -263,6 +266,10 @@ def _start(x, c, M, U, W, rho, soft, warm):
             if qh < 1.0:
                 found = is_warm = True
                 break
+    if not found:  # weights ~ 1 / c first: where t c_i lambda_i ~ 1, as on the central path
+        inv = 1.0 / np.maximum(c, 1e-300)
+        lam, qh = _scaled(inv / inv.sum(), x, M, U, W, soft, False)
+        found = qh < 1.0
     if not found:
         best = np.inf
         for cand in range(K + 1):
@@ -283,24 +290,27 @@ def _start(x, c, M, U, W, rho, soft, warm):
 
 @jit
 def _center(lam, sig, c, M, U, W, xx, rho, t, soft, steps, max_steps):
-    """Newton's method on ``t f + phi`` from ``(lam, sig)``, with a backtracking line search
-    (damped phase) and full steps once the squared decrement is below :data:`QUADRATIC`,
-    until it is below :data:`CENTERED` (or stops halving: rounding's floor) or ``max_steps``
-    steps in all."""
+    """Newton's method on ``t f + phi`` from ``(lam, sig)``: damped steps ``1 / (1 +
+    lambda)`` (``lambda^2`` the decrement; Nesterov and Nemirovski's step for a
+    self-concordant function, which lowers it by at least ``lambda - log(1 + lambda)``),
+    backtracked to stay inside and decrease it, and full steps once the squared decrement is
+    below :data:`QUADRATIC`, until it is below :data:`CENTERED` (or stops halving:
+    rounding's floor) or ``max_steps`` steps in all. Returns the point, the steps and
+    whether it is centred."""
     K, ns = lam.shape[0], (W.shape[0] if soft else 0)
     last = np.inf
     while steps < max_steps:
         step, dec = _newton(lam, sig, c, M, U, W, xx, rho, t, soft)
         steps += 1
         if not dec > CENTERED or dec > 0.5 * last:  # centred, or at rounding's floor
-            break
+            return lam, sig, steps, True
         if dec < QUADRATIC:
             last = dec
             nl, nsig = lam + step[:K], (sig + step[K:] if soft else sig)
             if np.isfinite(_potential(nl, nsig, c, M, U, W, xx, rho, t, soft)):
                 lam, sig = nl, nsig
                 continue
-        a = 1.0
+        a = 1.0 / (1.0 + np.sqrt(dec)) if dec >= QUADRATIC else 1.0
         for i in range(K):
             if step[i] < 0.0:
                 a = min(a, -0.99 * lam[i] / step[i])
@@ -316,17 +326,24 @@ def _center(lam, sig, c, M, U, W, xx, rho, t, soft, steps, max_steps):
             a *= 0.5
         if a <= 1e-12:
             break
-    return lam, sig, steps
+    return lam, sig, steps, False
 
 
 @jit
-def reduced_solve(x, c, M, U, W, rho, soft, warm, tol, max_steps):
-    """Solve the reduced problem (module docstring) at state ``x`` to the duality-gap bound
-    ``m / t <= tol f`` (``m`` the barrier's degree, ``f`` the cost at the centred point):
-    from a warm start, centring at once at ``t = 2 m / (tol f_0)`` (``f_0`` the start's
-    cost: aimed at half the bound, so that one centring mostly suffices), from a cold one
-    the barrier method's path from ``t = m / f_0``; each further centring at ``t`` times
-    :data:`T_FACTOR`, or at ``2 m / (tol f)`` where that is less.
+def reduced_solve(x, c, M, U, W, rho, soft, warm, tol, max_steps, warm_t=0.0):
+    """Solve the reduced problem (module docstring) at state ``x``: its answer is the central
+    point ``lambda(t)`` at the fixed point ``t = 2 m / (tol f(lambda(t)))`` (``m`` the
+    barrier's degree, ``f`` the cost; the duality gap bound ``m / t`` is then half of
+    ``tol f``). On the central path ``0 <= -df/dt <= m / t^2``, so the map
+    ``t -> 2 m / (tol f(t))`` contracts by ``tol / 2`` there: the fixed point is unique, a
+    function of the data alone, and reached to :data:`FIXED_POINT` in a few centrings.
+    (Stopping at the first centred point whose gap bound is below ``tol f`` instead made
+    the answer depend on whether one or two centrings were needed, a decision rounding
+    could turn: the answer moved by ``tol`` of the cost between two OpenBLAS kernels.)
+    From a warm start it centres first at ``warm_t`` where given, else at
+    ``t = 2 m / (tol f_0)`` (``f_0`` the start's cost); from a cold one it follows the
+    barrier method's path from ``t = m / f_0``, each centring at ``t`` times
+    :data:`T_FACTOR` or at ``2 m / (tol f)`` where that is less.
 
     Parameters
     ----------
@@ -348,34 +365,47 @@ def reduced_solve(x, c, M, U, W, rho, soft, warm, tol, max_steps):
         Relative duality-gap bound.
     max_steps : int
         The most Newton steps.
+    warm_t : float
+        Where ``> 0``, the first centring's ``t`` of a warm start (the caller's estimate of
+        the fixed point; it changes the steps, not the answer).
 
     Returns
     -------
     lam, sig : ndarray
         The point (strictly feasible when ``found``).
     found : bool
-        Whether a strictly feasible point was found.
+        Whether the answer was reached: a strictly feasible start, every centring centred
+        and the fixed point within ``max_steps`` Newton steps (else the caller has no
+        answer: the last point, strictly feasible where a start was found, is not one).
     steps : int
         Newton steps taken.
+    t : float
+        The last centring's ``t`` (the fixed point where ``found``).
     """
     U, W = np.ascontiguousarray(U.T), np.ascontiguousarray(W.T)  # rows per bound
     xx = np.outer(x, x)
     lam, sig, found, is_warm = _start(x, c, M, U, W, rho, soft, warm)
     if not found:
-        return lam, sig, False, 0
+        return lam, sig, False, 0, 0.0
     K, V, n = c.shape[0], M.shape[1], x.shape[0]
     ns = W.shape[0] if soft else 0
     m = K + ns + U.shape[0] + W.shape[0] + V * n
     f = max(c @ lam + (rho * sig.sum() if soft else 0.0), 1e-300)
     t = m / (0.5 * tol * f) if is_warm else m / f
+    if is_warm and warm_t > 0.0:
+        t = warm_t
     steps = 0
     while steps < max_steps:
-        lam, sig, steps = _center(lam, sig, c, M, U, W, xx, rho, t, soft, steps, max_steps)
-        f = max(c @ lam + (rho * sig.sum() if soft else 0.0), 1e-300)
-        if m / t <= tol * f:
+        lam, sig, steps, centred = _center(lam, sig, c, M, U, W, xx, rho, t, soft, steps,
+                                           max_steps)
+        if not centred:
             break
-        t = min(t * T_FACTOR, m / (0.5 * tol * f))
-    return lam, sig, True, steps
+        f = max(c @ lam + (rho * sig.sum() if soft else 0.0), 1e-300)
+        target = m / (0.5 * tol * f)
+        if abs(target - t) <= FIXED_POINT * t:
+            return lam, sig, True, steps, t
+        t = min(t * T_FACTOR, target)
+    return lam, sig, False, steps, t
 
 
 @jit

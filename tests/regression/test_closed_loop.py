@@ -23,14 +23,16 @@ def paper_run(tmp_path_factory):
 
 #: Relative tolerance of the regression: what another CPU must meet (issue: results that do
 #: not move with the machine). Measured between two OpenBLAS kernels of one machine
-#: (Haswell against Sandybridge, benchmarks/cpu_agreement.py): at most 8.4e-12 relative on
-#: every metric of every variant but the hybrid ones (below).
+#: (Haswell against Sandybridge, benchmarks/cpu_agreement.py): at most 1.3e-10 relative on
+#: every metric of every variant but the hybrid ones, 2.3e-7 (below).
 REL_TOL = 1e-4
-#: The hybrid MPC's own tolerance. Its reduced solve amplifies the full solves' 1e-9
-#: differences between the kernels to about 1e-6 where the soft stroke limit binds, and
-#: where that moves a decision (a full solve more or less) the metrics move by up to 7.6e-5
-#: (measured, benchmarks/cpu_agreement.py); ahead, where no decision moved, by 3.2e-6.
-VARIANT_TOL = {"dynamic_fault_hybrid": 1e-3}
+#: Variants with a tolerance of their own: none. The hybrid MPC had 1e-3: its reduced solve
+#: stopped at the first centred point below its gap bound, so whether it took one centring
+#: or two, a decision rounding could turn, moved its answer by up to its gap (1e-2 of the
+#: cost): 7.6e-5 between the kernels, 1.8e-3 ahead on the tuned scenario. Its answer is now
+#: the central point at the fixed point of the gap (orftpc_cosim.control.reduced): 2.3e-7
+#: on both (benchmarks/cpu_agreement.py).
+VARIANT_TOL: dict[str, float] = {}
 #: Which start of the solver gave each gain (warm or cold) is the solver's path, not the
 #: result: the online selection is the central point, whichever start reached it.
 PATH_ONLY = ("mpc_solver_paths",)
@@ -39,7 +41,7 @@ PATH_ONLY = ("mpc_solver_paths",)
 def test_every_variant_reproduces_the_stored_reference_run(paper_run):
     """The closed-loop regression: every metric of every variant of the paper scenario equals
     the stored run (tests/regression/reference/paper_metrics.json) to ``REL_TOL`` relative
-    (``VARIANT_TOL`` for the hybrid; integers exactly), the solver paths aside; the message
+    (``VARIANT_TOL`` where one is set; integers exactly), the solver paths aside; the message
     lists every difference."""
     ref = json.loads(REFERENCE.read_text())["variants"]
     got = paper_run[1]

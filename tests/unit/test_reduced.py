@@ -5,7 +5,7 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from orftpc_cosim.control.hybrid import HybridMPC
+from orftpc_cosim.control.hybrid import MAX_STEPS, HybridMPC
 from orftpc_cosim.control.offline import geometric_states
 from orftpc_cosim.control.online import RobustMPC
 from orftpc_cosim.control.reduced import _newton, _start, combination, reduced_solve
@@ -61,9 +61,10 @@ def test_reduced_cost_is_within_its_gap_of_clarabels_optimum(lib, x):
     ref = clarabel_reduced(x, c, M, U, W, h.rho, h.soft)
     assert ref.status == "optimal"
     for warm in (np.zeros(0), reduced_solve(1.02 * x, c, M, U, W, h.rho, h.soft, np.zeros(0),
-                                            h.tol, 100)[0]):
-        lam, sig, found, steps = reduced_solve(x, c, M, U, W, h.rho, h.soft, warm, h.tol, 100)
-        assert found and steps < 100
+                                            h.tol, MAX_STEPS)[0]):
+        lam, sig, found, steps, _ = reduced_solve(x, c, M, U, W, h.rho, h.soft, warm, h.tol,
+                                                  MAX_STEPS)
+        assert found and steps < MAX_STEPS
         ok, F, gamma, out = combination(lam, c, M, h.library.X[:len(c)],
                                         h.library.Y[:len(c)], U, W, x, h.soft)
         assert ok
@@ -77,7 +78,7 @@ def test_a_state_beyond_every_combination_is_reported_infeasible(lib):
     h, (c, M, U, W) = lib
     x = 1e3 * X1
     assert clarabel_reduced(x, c, M, U, W, h.rho, h.soft).status == "infeasible"
-    assert not reduced_solve(x, c, M, U, W, h.rho, h.soft, np.zeros(0), h.tol, 100)[2]
+    assert not reduced_solve(x, c, M, U, W, h.rho, h.soft, np.zeros(0), h.tol, MAX_STEPS)[2]
 
 
 def test_newton_step_solves_the_dense_newton_system(lib):
@@ -114,7 +115,33 @@ def test_rounding_does_not_move_the_answer(lib):
     state perturbed by 1e-12 relative moves ``lambda`` by less than 1e-8 relative."""
     h, (c, M, U, W) = lib
     for x in STATES:
-        warm = reduced_solve(1.02 * x, c, M, U, W, h.rho, h.soft, np.zeros(0), h.tol, 100)[0]
-        a = reduced_solve(x, c, M, U, W, h.rho, h.soft, warm, h.tol, 100)[0]
-        b = reduced_solve(x * (1 + 1e-12), c, M, U, W, h.rho, h.soft, warm, h.tol, 100)[0]
+        warm = reduced_solve(1.02 * x, c, M, U, W, h.rho, h.soft, np.zeros(0), h.tol,
+                             MAX_STEPS)[0]
+        a = reduced_solve(x, c, M, U, W, h.rho, h.soft, warm, h.tol, MAX_STEPS)[0]
+        b = reduced_solve(x * (1 + 1e-12), c, M, U, W, h.rho, h.soft, warm, h.tol, MAX_STEPS)[0]
         assert np.abs(a - b).max() <= 1e-8 * np.abs(a).max()
+
+
+def test_the_answer_is_the_fixed_point_whatever_the_start(lib):
+    """The answer is the central point at the fixed point ``t = 2 m / (tol f(t))``, a
+    function of the data alone: cold, warm-started from a neighbouring state's answer and
+    warm with a ``t`` far from the fixed point (ten times and a tenth of it) give the same
+    ``lambda`` to 1e-7 relative, and its ``t`` meets the fixed-point equation to 1e-9. (The
+    earlier stopping rule, the first centred point with ``m / t <= tol f``, depended on how
+    many centrings the start needed: its answers moved by up to ``tol`` of the cost.)"""
+    h, (c, M, U, W) = lib
+    ns = W.shape[1] if h.soft else 0
+    m = len(c) + ns + U.shape[1] + W.shape[1] + M.shape[1] * len(X1)
+    for x in STATES:
+        cold = reduced_solve(x, c, M, U, W, h.rho, h.soft, np.zeros(0), h.tol, MAX_STEPS)
+        assert cold[2]
+        lam, sig, t = cold[0], cold[1], cold[4]
+        f = c @ lam + (h.rho * sig.sum() if h.soft else 0.0)
+        assert t == pytest.approx(2 * m / (h.tol * f), rel=1e-9)
+        near = reduced_solve(1.02 * x, c, M, U, W, h.rho, h.soft, np.zeros(0), h.tol,
+                             MAX_STEPS)
+        for warm_t in (0.0, 10 * near[4], 0.1 * near[4]):
+            other = reduced_solve(x, c, M, U, W, h.rho, h.soft, near[0], h.tol, MAX_STEPS,
+                                  warm_t)
+            assert other[2]
+            assert np.abs(other[0] - lam).max() <= 1e-7 * np.abs(lam).max()
