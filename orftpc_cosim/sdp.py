@@ -213,8 +213,8 @@ def _newton(problem: _Barrier, x: np.ndarray, inv_tau: float,
     ``phi`` strictly (a step that leaves it unchanged in rounding is none). From
     ``lambda <= 1/4`` on it is the full step, with no line search: for a self-concordant
     ``phi`` the full step stays interior when ``lambda < 1`` and
-    ``lambda_+ <= (lambda / (1 - lambda))^2`` (Nesterov and Nemirovski 1994, theorem 2.2.2;
-    Boyd and Vandenberghe 2004, 9.6.4), whereas the rounding of ``phi`` itself (about 1e-9 of
+    ``lambda_+ <= (lambda / (1 - lambda))^2`` (Nesterov and Nemirovski 1994; Boyd and
+    Vandenberghe 2004, 9.6.4), whereas the rounding of ``phi`` itself (about 1e-9 of
     ``|phi|`` on an ill-conditioned design, where ``b - A x`` cancels) can hide a decrease of
     ``lambda^2 / 2`` and stall a line search short of the minimizer. It stops when
     ``lambda^2 <= tol`` (relative to ``|phi|``), or, below :data:`STALL_TOL`, when a full

@@ -129,7 +129,8 @@ class HybridMPC:
     size : int
         The library's most entries.
     tol : float
-        The reduced solver's relative duality gap.
+        The reduced solver's relative duality gap (its answer's gap bound is half of it,
+        :func:`~orftpc_cosim.control.reduced.reduced_solve`).
     iterations : int
         With the full MPC's ``solver="ipm"``: a full solve asked for by the period, the ratio
         or a relaxation runs ``iterations`` interior-point steps per sample, beside the

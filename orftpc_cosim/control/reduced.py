@@ -14,8 +14,9 @@ Over a library of ``K`` certified solutions (:mod:`~orftpc_cosim.control.hybrid`
 soft outputs ``sigma`` is absent and ``W^T lambda <= 1``). The barrier method (Boyd &
 Vandenberghe 2004, 11.3) minimizes ``t f + phi`` for increasing ``t``, with
 ``phi = -sum log lambda - sum log sigma - sum log(1 - U lambda) - sum log(1 + sigma - W lambda)
-- sum_r log det S_r``, until the duality gap bound ``m / t`` (``m`` the barrier's degree) is
-below ``tol`` times the cost. Its Hessian is diagonal plus low rank: ``1 / lambda_i^2``
+- sum_r log det S_r``, up to the ``t`` whose duality gap bound ``m / t`` (``m`` the barrier's
+degree) is half of ``tol`` times the cost at its own centre (a fixed point,
+:func:`reduced_solve`). Its Hessian is diagonal plus low rank: ``1 / lambda_i^2``
 (and ``1 / sigma_j^2``), one rank-one term per bound row, and per vertex
 ``tr(S^-1 M_i S^-1 M_k) = <B_i, B_k>`` with ``B_i = L^-1 M_i L^-T`` (``S = L L^T``): rank
 ``n(n+1)/2``. So each Newton step is solved by the Woodbury identity in ``O(K r^2)``,
