@@ -57,8 +57,8 @@ from orftpc_cosim.control.solution import STATUS_CODES, Candidate, MPCSolution
 from orftpc_cosim.errors import InfeasibleLMIError, SettingError
 
 #: The reduced solver's most Newton steps per sample (its answer, the centred fixed point of
-#: :func:`~orftpc_cosim.control.reduced.reduced_solve`, takes a median 22 and a 90th
-#: percentile 119 on the tuned paper scenario; one that runs out has none, and the full
+#: :func:`~orftpc_cosim.control.reduced.reduced_solve`, takes a median 23 and a 90th
+#: percentile 45 on the tuned paper scenario; one that runs out has none, and the full
 #: problem is solved instead).
 MAX_STEPS = 300
 
@@ -272,13 +272,23 @@ class HybridMPC:
 
     def _full(self, x: np.ndarray, sample: int) -> tuple:
         """The full online solve at ``x`` for ``sample``; where certified its solution joins
-        the library and the next reduced solve starts from it alone."""
+        the library and the next reduced solve starts from it, blended with a tenth of the
+        last combination (alone, every other weight at the start's floor, that start lies
+        far from the central path: 119 Newton steps at the 90th percentile against 45; the
+        answer is the same, :func:`~orftpc_cosim.control.reduced.reduced_solve`)."""
         sol = self.full.solve(x)
         self.last_full = sample
         got = None
         if sol.certified:
+            k, before = self.library.count, self.lam
             i = self._adopt(*self.full.candidate, sample)
             self.lam = np.eye(self.library.count)[i]
+            if before.shape[0] == k and before.sum() > 0:
+                rest = np.zeros(self.library.count)
+                rest[:k] = before
+                rest[i] = 0.0
+                if rest.sum() > 0:
+                    self.lam = 0.9 * self.lam + 0.1 * rest / rest.sum()
             got = (np.linalg.solve(np.diag(self.umax), sol.F), sol.gamma, sol.slack)
         return sol, got
 
