@@ -283,14 +283,20 @@ class HybridMPC:
             k, before = self.library.count, self.lam
             i = self._adopt(*self.full.candidate, sample)
             self.lam = np.eye(self.library.count)[i]
-            if before.shape[0] == k and before.sum() > 0:
-                rest = np.zeros(self.library.count)
-                rest[:k] = before
-                rest[i] = 0.0
+            if before.shape[0] == k:
+                rest = self._carried(before, k, i)
                 if rest.sum() > 0:
                     self.lam = 0.9 * self.lam + 0.1 * rest / rest.sum()
             got = (np.linalg.solve(np.diag(self.umax), sol.F), sol.gamma, sol.slack)
         return sol, got
+
+    def _carried(self, lam: np.ndarray, k: int, i: int) -> np.ndarray:
+        """``lam`` (over the ``k`` entries before an addition) on the library after it, the
+        added entry ``i`` at weight 0 (where it replaced one, that one's weight is gone)."""
+        out = np.zeros(self.library.count)
+        out[:k] = lam
+        out[i] = 0.0
+        return out
 
     def _adopt(self, c: Candidate, s: float, sample: int) -> int:
         """Add a full solve's certified candidate to the library at ``sample``; its index."""
@@ -323,10 +329,7 @@ class HybridMPC:
             k = self.library.count
             i = self._adopt(c, sc, self.sample)
             if self.lam.shape[0] == k:  # the warm start keeps its weights, the new one's 0
-                lam = np.zeros(self.library.count)
-                lam[:k] = self.lam
-                lam[i] = 0.0
-                self.lam = lam
+                self.lam = self._carried(self.lam, k, i)
         elif job[1]:
             self._begin(x, warm=False)
         return steps, time.perf_counter() - t0

@@ -392,9 +392,7 @@ def reduced_solve(x, c, M, U, W, rho, soft, warm, tol, max_steps, warm_t=0.0):
     ns = W.shape[0] if soft else 0
     m = K + ns + U.shape[0] + W.shape[0] + V * n
     f = max(c @ lam + (rho * sig.sum() if soft else 0.0), 1e-300)
-    t = m / (0.5 * tol * f) if is_warm else m / f
-    if is_warm and warm_t > 0.0:
-        t = warm_t
+    t = (warm_t if warm_t > 0.0 else m / (0.5 * tol * f)) if is_warm else m / f
     steps = 0
     while steps < max_steps:
         lam, sig, steps, centred = _center(lam, sig, c, M, U, W, xx, rho, t, soft, steps,
