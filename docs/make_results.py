@@ -60,7 +60,7 @@ COMMANDS = {
 BENCHMARKS = ("benchmarks/cpu_agreement.py", "benchmarks/mpc_timing.py",
               "benchmarks/master_vs_fmpy.py", "benchmarks/trace_memory.py",
               "benchmarks/campaign_scaling.py", "benchmarks/exported_start.py",
-              "benchmarks/ipm_kernels.py")
+              "benchmarks/ipm_kernels.py", "benchmarks/certificate.py")
 PACKAGES = ("numpy", "scipy", "cvxpy", "clarabel", "numba", "fmpy", "pandas")
 BLOCK = re.compile(r"(<!-- results:(\w+) -->\n).*?(<!-- /results:\2 -->)", re.S)
 

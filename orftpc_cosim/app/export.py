@@ -169,10 +169,10 @@ def _rewrite(fmu: Path, target: Path, patch, extra: dict[str, str] | None = None
 
 
 def host_needs(settings) -> str:
-    """What the Python that runs a block FMU must have: numpy and scipy; clarabel for an
-    online or hybrid MPC (which carries its compiled program: no cvxpy); numba for its
-    interior-point solver and for the hybrid MPC's reduced solver (the preview MPC carries its
-    compiled program too, solved by Clarabel).
+    """What the Python that runs a block FMU must have: numpy and scipy; clarabel and numba
+    for an online or hybrid MPC (which carries its compiled program, no cvxpy; numba for the
+    certificate, the interior-point solver and the hybrid MPC's reduced solver); clarabel
+    for the preview MPC (its compiled program too, solved by Clarabel, no certificate).
 
     Parameters
     ----------
@@ -182,9 +182,9 @@ def host_needs(settings) -> str:
     mpc = getattr(settings, "mpc", "")
     if mpc not in ("online", "hybrid", "preview"):
         return "numpy and scipy"
-    if mpc == "hybrid" or getattr(settings, "solver", "") == "ipm":
-        return "numpy, scipy, clarabel and numba"
-    return "numpy, scipy and clarabel"
+    if mpc == "preview":
+        return "numpy, scipy and clarabel"
+    return "numpy, scipy, clarabel and numba"
 
 
 def _block_fmu(name: str, slave, sensors: list[str], sample: float | None, out: Path, *,

@@ -1,4 +1,4 @@
-r"""The LMIs of the online robust MPC (method.md 5.2), written once for cvxpy and for numpy.
+r"""The LMIs of the online robust MPC (method.md 5.2), for cvxpy, and their certificate.
 
 For a state ``x`` (the unit state ``d`` of the rescaled problem, see
 :meth:`~orftpc_cosim.control.online.RobustMPC.design`), with ``XX = X + X^T``:
@@ -49,11 +49,14 @@ is ``C_z (A_r X + B_r Y) X^{-1} M_r X^{-T} (\cdot)^T C_z^T``, and
 ``X^T M_r^{-1} X \succeq X + X^T - M_r`` (from ``(X - M_r)^T M_r^{-1} (X - M_r) \succeq 0``)
 makes the LMI above sufficient; it is affine in ``(A_r, B_r, M_r)``, so it holds for every
 convex combination with the same weights. :func:`mpc_lmis` builds them from cvxpy
-expressions (the problem) or from arrays (the certificate check), so the two cannot
-disagree. The variables come as :class:`LMIVariables` (cvxpy expressions or arrays), or lie
-in a solver's solution vector where a :class:`Layout` says; :func:`certificate_margin` checks
-a candidate of any solver, against the output bounds of :func:`output_bounds` and
-:func:`certified_bounds`.
+expressions (the problem; from arrays, cvxpy constants). The variables come as
+:class:`LMIVariables`, or lie in a solver's solution vector where a :class:`Layout` says;
+:func:`certificate_margin` checks a candidate of any solver, against the output bounds of
+:func:`output_bounds` and :func:`certified_bounds`, in compiled code that assembles the
+same matrices from the candidate's arrays (the tests compare it with cvxpy's assembly on
+every form of the problem): from Python, the dozen small matrices per sample cost about a
+tenth of a parameter-dependent full solve (``python benchmarks/certificate.py`` prints the
+two side by side).
 
 Notes
 -----
@@ -66,6 +69,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cache
 from typing import NamedTuple
 
 import numpy as np
@@ -76,7 +80,7 @@ from orftpc_cosim.control.solution import Candidate
 
 class LMIVariables(NamedTuple):
     """The decision matrices the LMIs are written in: cvxpy expressions (the program) or
-    arrays (the certificate).
+    arrays.
 
     Attributes
     ----------
@@ -191,7 +195,8 @@ def mpc_lmis(lib, p: MPCProblem, v: LMIVariables, d_col, uscale=1.0, dscale=1.0)
     Parameters
     ----------
     lib : module
-        ``cvxpy`` (then the variables are expressions) or ``numpy`` (arrays).
+        ``cvxpy``, passed by the caller: this module imports none (an exported controller
+        carries no cvxpy).
     p : MPCProblem
         The problem's data (vertices, weights, outputs).
     v : LMIVariables
@@ -211,7 +216,7 @@ def mpc_lmis(lib, p: MPCProblem, v: LMIVariables, d_col, uscale=1.0, dscale=1.0)
     """
     A, B, D, Qh, Rh, common = p.A, p.B, p.D, p.Qh, p.Rh, p.common
     g, X, XX, Y, M, Z = v.g, v.X, v.XX, v.Y, v.M, v.Z
-    block = _assemble if lib is np else lib.bmat
+    block = lib.bmat
     nx, nr = A[0].shape[0], len(A)
     nq, nrr = Qh.shape[0], Rh.shape[0]
     zeros = np.zeros
@@ -252,20 +257,189 @@ def mpc_lmis(lib, p: MPCProblem, v: LMIVariables, d_col, uscale=1.0, dscale=1.0)
     return out
 
 
-def _assemble(rows: list) -> np.ndarray:
-    """``np.block`` for a list of rows of 2-D arrays, without its generic dispatch (the
-    certificate assembles a dozen small matrices per sample)."""
-    heights = [np.shape(r[0])[0] for r in rows]
-    widths = [np.shape(b)[1] for b in rows[0]]
-    out = np.empty((sum(heights), sum(widths)))
-    i = 0
-    for h, r in zip(heights, rows):
-        j = 0
-        for w, b in zip(widths, r):
-            out[i:i + h, j:j + w] = b
-            j += w
-        i += h
-    return out
+def _margin(A: np.ndarray, B: np.ndarray, D: np.ndarray, Qh: np.ndarray, Rh: np.ndarray,
+            Cp: np.ndarray, Dp: np.ndarray, Cz: np.ndarray, mu_d: float, common: bool,
+            gamma: float, X: np.ndarray, Y: np.ndarray, M: np.ndarray, Z: np.ndarray,
+            Zo: np.ndarray, zbound: np.ndarray, d: np.ndarray, s: float) -> float:
+    """:func:`certificate_margin`, compiled by :func:`compile_certificate`: each LMI of
+    :func:`mpc_lmis` assembled block by block into a stack (the cost LMI's blocks for
+    vertices ``(r, j)``: ``XX - M_r`` (``nx``), the disturbance (``nw``), ``M_j`` (``nx``),
+    ``Q^{1/2} X`` and ``R^{1/2} Y`` against ``gamma I``, the performance output against
+    ``gamma I`` (``npf``)) and symmetrized, then the smallest eigenvalue of each: Householder's
+    reduction to a tridiagonal ``T`` (Golub & Van Loan 2013, 8.3.1) and bisection on the
+    Sturm count of ``T - t I`` (its LDL^T's negative pivots, 8.4.1) to ``eps |T|`` (the
+    reduction's own rounding; ``|T|`` Gershgorin's bound). Not LAPACK's ``syevd`` from
+    compiled code: its threaded BLAS competed with the interior-point solver for the cores
+    (the solver 35% slower on 2 cores).
+
+    Parameters
+    ----------
+    A, B, D : ndarray, shape (nr, nx, nx), (nr, nx, nu), (nr, nx, nw)
+        The vertices (``nw = 0`` without a disturbance weight).
+    Qh, Rh : ndarray
+        ``Q^{1/2}``, ``R^{1/2}`` of the scaled problem.
+    Cp, Dp : ndarray, shape (nr, npf, nx), (nr, npf, nu)
+        The performance output (``npf = 0`` without one).
+    Cz : ndarray, shape (nz, nx)
+        The constrained outputs, each divided by its limit (``nz = 0`` without).
+    mu_d : float
+        The disturbance weight (unused where ``nw = 0``).
+    common : bool
+        One Lyapunov matrix: one state and one input LMI, one cost LMI per vertex.
+    gamma, X, Y, M, Z, Zo
+        The candidate (``M`` shape (nr, nx, nx), every vertex's; ``Zo`` shape (nz, nz)).
+    zbound : ndarray, shape (nz,)
+        The bound on each ``(Z_o)_jj``.
+    d : ndarray, shape (nx,)
+        The unit state.
+    s : float
+        The state's norm: the input LMI's ``s Y``, the disturbance's ``D_r / s``.
+    """
+    nr, nx, nu = A.shape[0], A.shape[1], B.shape[2]
+    nw, npf, nz = D.shape[2], Cp.shape[1], Cz.shape[0]
+    worst = min(1.0 - np.max(np.diag(Z)), gamma)
+    if nz:
+        worst = min(worst, np.min(zbound - np.diag(Zo)))
+    XX = X + X.T
+    nM = 1 if common else nr
+    QX, RY = Qh @ X, Rh @ Y
+    nq, nrr = QX.shape[0], RY.shape[0]
+    w0 = nx                      # the cost LMI's blocks' first rows
+    m0 = w0 + nw
+    q0 = m0 + nx
+    r0 = q0 + nq
+    p0 = r0 + nrr
+    n = p0 + npf
+    count = 2 * nM + nr * nM + (nr if nz else 0)
+    stack = np.zeros((count, n, n))
+    sizes = np.empty(count, np.int64)
+    k = 0
+    for r in range(nM):  # the state and the input LMI
+        S = stack[k]
+        S[0, 0] = 1.0
+        S[0, 1:nx + 1] = d
+        S[1:nx + 1, 0] = d
+        S[1:nx + 1, 1:nx + 1] = M[r]
+        sizes[k] = nx + 1
+        S = stack[k + 1]
+        S[:nu, :nu] = Z
+        S[:nu, nu:nu + nx] = s * Y
+        S[nu:nu + nx, :nu] = s * Y.T
+        S[nu:nu + nx, nu:nu + nx] = XX - M[r]
+        sizes[k + 1] = nu + nx
+        k += 2
+    for r in range(nr):  # the cost LMIs
+        AXBY = A[r] @ X + B[r] @ Y
+        for j in range(nM):
+            S = stack[k]
+            S[:nx, :nx] = XX - M[r]
+            S[m0:q0, :nx] = AXBY
+            S[:nx, m0:q0] = AXBY.T
+            S[m0:q0, m0:q0] = M[j]
+            S[q0:r0, :nx] = QX
+            S[:nx, q0:r0] = QX.T
+            S[r0:p0, :nx] = RY
+            S[:nx, r0:p0] = RY.T
+            if nw:
+                Dr = D[r] / s
+                S[w0:m0, w0:m0] = mu_d * np.eye(nw)
+                S[m0:q0, w0:m0] = Dr
+                S[w0:m0, m0:q0] = Dr.T
+            if npf:
+                P = Cp[r] @ X + Dp[r] @ Y
+                S[p0:n, :nx] = P
+                S[:nx, p0:n] = P.T
+            for i in range(q0, n):
+                S[i, i] = gamma
+            sizes[k] = n
+            k += 1
+    if nz:
+        for r in range(nr):  # the output LMIs
+            CAXBY = Cz @ (A[r] @ X + B[r] @ Y)
+            S = stack[k]
+            S[:nx, :nx] = XX - M[r]
+            S[nx:nx + nz, :nx] = CAXBY
+            S[:nx, nx:nx + nz] = CAXBY.T
+            S[nx:nx + nz, nx:nx + nz] = Zo
+            sizes[k] = nx + nz
+            k += 1
+    tiny = 1e-300
+    for k in range(count):
+        m = sizes[k]
+        T = 0.5 * (stack[k, :m, :m] + stack[k, :m, :m].T)
+        v, p = np.empty(m), np.empty(m)
+        e = np.zeros(m)
+        for c in range(m - 2):  # Householder: T's column c below the subdiagonal to zero
+            norm = 0.0
+            for i in range(c + 1, m):
+                norm += T[i, c] * T[i, c]
+            norm = np.sqrt(norm)
+            if norm == 0.0:
+                continue
+            alpha = -norm if T[c + 1, c] >= 0.0 else norm
+            vv = 0.0
+            for i in range(c + 1, m):
+                v[i] = T[i, c]
+            v[c + 1] -= alpha
+            for i in range(c + 1, m):
+                vv += v[i] * v[i]
+            beta = 2.0 / vv
+            vp = 0.0
+            for i in range(c + 1, m):
+                acc = 0.0
+                for jj in range(c + 1, m):
+                    acc += T[i, jj] * v[jj]
+                p[i] = beta * acc
+                vp += v[i] * p[i]
+            half = 0.5 * beta * vp
+            for i in range(c + 1, m):
+                p[i] -= half * v[i]
+            for i in range(c + 1, m):
+                for jj in range(c + 1, m):
+                    T[i, jj] -= v[i] * p[jj] + p[i] * v[jj]
+            e[c] = alpha
+        if m > 1:
+            e[m - 2] = T[m - 1, m - 2]
+        lo, hi = np.inf, -np.inf  # Gershgorin: every eigenvalue within [lo, hi]
+        for i in range(m):
+            radius = (abs(e[i - 1]) if i > 0 else 0.0) + abs(e[i])
+            lo, hi = min(lo, T[i, i] - radius), max(hi, T[i, i] + radius)
+        resolution = 2.2e-16 * max(abs(lo), abs(hi)) + tiny  # eps |T|: the reduction's own
+        while hi - lo > resolution:
+            t = 0.5 * (lo + hi)
+            if t <= lo or t >= hi:
+                break
+            negative, pivot = False, 1.0
+            for i in range(m):
+                pivot = T[i, i] - t - (e[i - 1] * e[i - 1] / pivot if i > 0 else 0.0)
+                if pivot == 0.0:
+                    pivot = -tiny
+                if pivot < 0.0:
+                    negative = True
+                    break
+            if negative:
+                hi = t
+            else:
+                lo = t
+        worst = min(worst, 0.5 * (lo + hi))
+    return worst
+
+
+@cache
+def compile_certificate():
+    """:func:`_margin` compiled (numba, imported here: an offline controller steps without
+    it), once per process, from numba's on-disk cache beside this file when it holds it (a
+    third of a second; the first time on a machine, a few), and called once at one vertex
+    of a one-state problem with the argument types of every call, so that no control sample
+    pays for its compilation."""
+    import numba
+
+    kernel = numba.njit(cache=True, error_model="numpy", nogil=True)(_margin)
+    one, none = np.ones((1, 1, 1)), np.zeros((1, 1, 0))
+    kernel(one, one, none, one[0], one[0], np.zeros((1, 0, 1)), np.zeros((1, 0, 1)),
+           np.zeros((0, 1)), 0.0, False, 1.0, one[0], one[0], one, one[0], np.zeros((0, 0)),
+           np.zeros(0), np.ones(1), 1.0)
+    return kernel
 
 
 def certificate_margin(p: MPCProblem, c: Candidate, d: np.ndarray, s: float,
@@ -288,17 +462,16 @@ def certificate_margin(p: MPCProblem, c: Candidate, d: np.ndarray, s: float,
     zbound : ndarray, optional
         Bound on each ``(Z_o)_jj`` (with the slack of the soft form added).
     """
-    worst = min(1.0 - float(np.max(np.diag(c.Z))), c.gamma)
-    if p.nz:
-        worst = min(worst, float(np.min(np.asarray(zbound, float) - np.diag(c.Zo))))
-    M = c.M * len(p.A) if p.common else c.M
-    v = LMIVariables(c.gamma, c.X, c.X + c.X.T, c.Y, M, c.Z, c.Zo)
-    by_size: dict[int, list] = {}
-    for _, m in mpc_lmis(np, p, v, d[:, None], uscale=s, dscale=1.0 / s):
-        by_size.setdefault(m.shape[0], []).append(0.5 * (m + m.T))
-    for ms in by_size.values():  # one batched eigenvalue call per size
-        worst = min(worst, float(np.min(np.linalg.eigvalsh(np.stack(ms))[:, 0])))
-    return worst
+    nr = len(p.A)
+    A, B, D, Cp, Dp = p.stacked
+    c_ = np.ascontiguousarray
+    margin = compile_certificate()
+    return float(margin(A, B, D, c_(p.Qh, float), c_(p.Rh, float), Cp, Dp, c_(p.Cz, float),
+                        float(p.mu_d or 0.0), bool(p.common), float(c.gamma), c_(c.X, float),
+                        c_(c.Y, float), c_(np.stack(c.M * nr if p.common else c.M), float),
+                        c_(c.Z, float), np.zeros((0, 0)) if c.Zo is None else c_(c.Zo, float),
+                        np.zeros(0) if zbound is None else c_(zbound, float), c_(d, float),
+                        float(s)))
 
 
 def output_bounds(p: MPCProblem, s: float, eps: float) -> np.ndarray:

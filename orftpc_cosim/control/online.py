@@ -36,6 +36,7 @@ import numpy as np
 from orftpc_cosim.control.lmi import (
     certificate_margin,
     certified_bounds,
+    compile_certificate,
     output_bounds,
     output_slack,
 )
@@ -182,6 +183,7 @@ class RobustMPC:
         self.nx, self.nu, self.umax, self.lyapunov = p.nx, p.nu, p.umax, lyapunov
         self.min_norm, self.fast, self.strict, self.solver = min_norm, fast, strict, solver
         self.chain = CHAINS[solver]
+        compile_certificate()  # the certificate's compiled code, before the first sample
         self._program: LMIProgram | None = None
         #: The online solvers of the program, by name; empty without ``fast``.
         self.solvers = self.program.solvers
@@ -219,6 +221,7 @@ class RobustMPC:
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state, _program=None)
+        compile_certificate()
 
     @property
     def normalized_vertices(self) -> list[tuple[np.ndarray, np.ndarray]]:

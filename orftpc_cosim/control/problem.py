@@ -52,6 +52,11 @@ class MPCProblem:
         ``|z_p|^2`` the cost adds (empty without one).
     nx, nu, nz : int
         State, input and constrained-output dimensions (from the matrices).
+    stacked : tuple of ndarray
+        ``A, B, D, Cp, Dp`` stacked over the vertices, shapes (nr, nx, nx), (nr, nx, nu),
+        (nr, nx, nw), (nr, npf, nx), (nr, npf, nu) (``nw``, ``npf`` 0 without them): the
+        compiled certificate's
+        (:func:`~orftpc_cosim.control.lmi.certificate_margin`).
     """
 
     A: tuple
@@ -72,11 +77,21 @@ class MPCProblem:
     nx: int = field(init=False)
     nu: int = field(init=False)
     nz: int = field(init=False)
+    stacked: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        for name, value in (("nx", self.A[0].shape[0]), ("nu", self.B[0].shape[1]),
-                            ("nz", len(self.zmax))):
+        nx, nu = self.A[0].shape[0], self.B[0].shape[1]
+        for name, value in (("nx", nx), ("nu", nu), ("nz", len(self.zmax))):
             object.__setattr__(self, name, int(value))
+        nr = len(self.A)
+
+        def stack(ms: tuple, rows: int, cols: int) -> np.ndarray:
+            return np.ascontiguousarray(np.stack(ms) if ms else np.zeros((nr, rows, cols)),
+                                        float)
+
+        object.__setattr__(self, "stacked", (
+            stack(self.A, nx, nx), stack(self.B, nx, nu), stack(self.D, nx, 0),
+            stack(self.Cp, 0, nx), stack(self.Dp, 0, nu)))
 
 
 def _psd_sqrt(M: np.ndarray) -> np.ndarray:

@@ -139,14 +139,16 @@ def test_the_online_controller_says_it_needs_clarabel_and_numba(exports):
     assert md.description.endswith("numpy, scipy, clarabel and numba")  # the scenario's ipm
 
 
-def test_the_host_needs_numba_only_with_the_interior_point_solver():
+def test_the_host_needs_numba_with_the_online_and_hybrid_mpc():
+    """Numba for the online MPC's compiled certificate, whatever its solver, and the hybrid's
+    reduced solver; not for the offline table nor the preview MPC."""
     from dataclasses import replace
 
     from orftpc_cosim.app.export import host_needs
     from orftpc_cosim.control.settings import ORFTPCSettings
 
     online = ORFTPCSettings(mpc="online", solver="clarabel")
-    assert host_needs(online) == "numpy, scipy and clarabel"
+    assert host_needs(online) == "numpy, scipy, clarabel and numba"
     assert host_needs(replace(online, solver="ipm")) == "numpy, scipy, clarabel and numba"
     assert host_needs(ORFTPCSettings(mpc="online")) == host_needs(replace(online, solver="ipm"))
     assert host_needs(replace(online, mpc="offline", solver="ipm")) == "numpy and scipy"
