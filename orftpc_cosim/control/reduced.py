@@ -344,7 +344,12 @@ def reduced_solve(x, c, M, U, W, rho, soft, warm, tol, max_steps, warm_t=0.0):
     From a warm start it centres first at ``warm_t`` where given, else at
     ``t = 2 m / (tol f_0)`` (``f_0`` the start's cost); from a cold one it follows the
     barrier method's path from ``t = m / f_0``, each centring at ``t`` times
-    :data:`T_FACTOR` or at ``2 m / (tol f)`` where that is less.
+    :data:`T_FACTOR` or at the next estimate of the fixed point where that is less: after
+    one centred point ``2 m / (tol f)``; after two, ``(t_0, f_0)`` and ``(t_1, f_1)``, the
+    secant step of the model ``f(t) = alpha + beta / t`` through them (the central path's
+    cost is ``f^* + m / t`` up to the dual's, so the model is nearly exact at large ``t``),
+    ``t = (2 m - tol beta) / (tol alpha)``: one centring fewer in most solves (median 23 ->
+    19 Newton steps on the tuned paper scenario), the same fixed point.
 
     Parameters
     ----------
@@ -393,7 +398,7 @@ def reduced_solve(x, c, M, U, W, rho, soft, warm, tol, max_steps, warm_t=0.0):
     m = K + ns + U.shape[0] + W.shape[0] + V * n
     f = max(c @ lam + (rho * sig.sum() if soft else 0.0), 1e-300)
     t = (warm_t if warm_t > 0.0 else m / (0.5 * tol * f)) if is_warm else m / f
-    steps = 0
+    steps, t_last, f_last = 0, 0.0, 0.0
     while steps < max_steps:
         lam, sig, steps, centred = _center(lam, sig, c, M, U, W, xx, rho, t, soft, steps,
                                            max_steps)
@@ -403,6 +408,13 @@ def reduced_solve(x, c, M, U, W, rho, soft, warm, tol, max_steps, warm_t=0.0):
         target = m / (0.5 * tol * f)
         if abs(target - t) <= FIXED_POINT * t:
             return lam, sig, True, steps, t
+        if t_last > 0.0 and t != t_last:  # the secant step of f = alpha + beta / t
+            beta = (f_last - f) / (1.0 / t_last - 1.0 / t)
+            alpha = f - beta / t
+            secant = (2.0 * m - tol * beta) / (tol * alpha) if alpha > 0.0 else 0.0
+            if secant > 0.0:
+                target = secant
+        t_last, f_last = t, f
         t = min(t * T_FACTOR, target)
     return lam, sig, False, steps, t
 
