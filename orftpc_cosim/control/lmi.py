@@ -270,7 +270,11 @@ def _margin(A: np.ndarray, B: np.ndarray, D: np.ndarray, Qh: np.ndarray, Rh: np.
     Sturm count of ``T - t I`` (its LDL^T's negative pivots, 8.4.1) to ``eps |T|`` (the
     reduction's own rounding; ``|T|`` Gershgorin's bound). Not LAPACK's ``syevd`` from
     compiled code: its threaded BLAS competed with the interior-point solver for the cores
-    (the solver 35% slower on 2 cores).
+    (the solver 35% slower on 2 cores). The reduction and the count are those of the
+    solver's step length (:func:`~orftpc_cosim.control.ipm.min_eigenvalue_below`), written
+    again here on purpose: compiled code that calls another file's keeps it in numba's
+    cache after that file changes (:mod:`~orftpc_cosim.control.ipm`'s docstring), and the
+    certificate shares nothing with the solver it checks.
 
     Parameters
     ----------
