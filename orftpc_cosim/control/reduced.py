@@ -345,11 +345,13 @@ def reduced_solve(x, c, M, U, W, rho, soft, warm, tol, max_steps, warm_t=0.0):
     ``t = 2 m / (tol f_0)`` (``f_0`` the start's cost); from a cold one it follows the
     barrier method's path from ``t = m / f_0``, each centring at ``t`` times
     :data:`T_FACTOR` or at the next estimate of the fixed point where that is less: after
-    one centred point ``2 m / (tol f)``; after two, ``(t_0, f_0)`` and ``(t_1, f_1)``, the
-    secant step of the model ``f(t) = alpha + beta / t`` through them (the central path's
-    cost is ``f^* + m / t`` up to the dual's, so the model is nearly exact at large ``t``),
-    ``t = (2 m - tol beta) / (tol alpha)``: one centring fewer in most solves (median 23 ->
-    19 Newton steps on the tuned paper scenario), the same fixed point.
+    one centred point ``g(t) = 2 m / (tol f)``; after two, ``(t_0, f_0)`` and ``(t_1, f_1)``,
+    the secant step of the model ``f(t) = alpha + beta / t`` through them (on the central
+    path the cost exceeds the dual objective by exactly ``m / t``, so the model is nearly
+    exact at large ``t``), ``t = (2 m - tol beta) / (tol alpha)``, where it lies within
+    ``tol |g(t) - t|`` of ``g(t)``, as the fixed point does (``|t^* - g(t)| <= (tol / 2)
+    |t^* - t|`` by the contraction), else ``g(t)``: one centring fewer in most solves
+    (median 23 -> 19 Newton steps on the tuned paper scenario), the same fixed point.
 
     Parameters
     ----------
@@ -412,7 +414,7 @@ def reduced_solve(x, c, M, U, W, rho, soft, warm, tol, max_steps, warm_t=0.0):
             beta = (f_last - f) / (1.0 / t_last - 1.0 / t)
             alpha = f - beta / t
             secant = (2.0 * m - tol * beta) / (tol * alpha) if alpha > 0.0 else 0.0
-            if secant > 0.0:
+            if abs(secant - target) <= tol * abs(target - t):  # where the fixed point lies
                 target = secant
         t_last, f_last = t, f
         t = min(t * T_FACTOR, target)
