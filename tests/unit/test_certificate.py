@@ -66,22 +66,27 @@ def random_candidate(rng, p, scale):
 def test_the_compiled_margin_is_the_lmis_smallest_eigenvalue(common, disturbance, performance,
                                                              outputs):
     """On all 16 forms, at 40 candidates each, the compiled margin equals the reference to
-    1e-12 (relative to the matrices' size), and both signs occur: it does not only agree
-    where every candidate passes."""
+    1e-12 (relative to the matrices' size); both signs occur, and on at least a quarter of
+    the candidates the margin is an LMI's eigenvalue, below every scalar bound (so the
+    comparison is not only of the bounds)."""
     rng = np.random.default_rng([common, disturbance, performance, outputs])
     p = random_problem(rng, common, disturbance, performance, outputs)
-    signs = set()
+    signs, by_an_lmi = set(), 0
     for k in range(40):
         c = random_candidate(rng, p, scale=[0.01, 0.3, 3.0, 30.0][k % 4])
         d = rng.standard_normal(p.nx)
         d /= np.linalg.norm(d)
         s = float(rng.uniform(0.5, 10.0))
-        zbound = rng.uniform(5.0, 20.0, p.nz) if p.nz else None
+        zbound = np.diag(c.Zo) + rng.uniform(0.5, 2.0, p.nz) if p.nz else None
         got = certificate_margin(p, c, d, s, zbound)
         want = reference_margin(p, c, d, s, zbound)
         assert got == pytest.approx(want, abs=1e-12 * max(1.0, abs(want), 50.0))
         signs.add(np.sign(want))
+        bounds = [1.0 - np.max(np.diag(c.Z)), c.gamma] + ([np.min(zbound - np.diag(c.Zo))]
+                                                           if p.nz else [])
+        by_an_lmi += want < min(bounds) - 1e-9
     assert signs >= {-1.0, 1.0}
+    assert by_an_lmi >= 10
 
 
 def test_a_solved_candidate_is_certified_and_its_perturbation_is_not():
