@@ -67,7 +67,7 @@ the parameter-dependent ``M_r``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cache
 from typing import NamedTuple
@@ -430,12 +430,12 @@ def _margin(A: np.ndarray, B: np.ndarray, D: np.ndarray, Qh: np.ndarray, Rh: np.
 
 
 @cache
-def compile_certificate():
+def compile_certificate() -> Callable[..., float]:
     """:func:`_margin` compiled (numba, imported here: an offline controller steps without
-    it), once per process, from numba's on-disk cache beside this file when it holds it (a
-    third of a second; the first time on a machine, a few), and called once at one vertex
-    of a one-state problem with the argument types of every call, so that no control sample
-    pays for its compilation."""
+    it), once per process, from numba's on-disk cache beside this file when it holds it
+    (under a second, numba's import included; the first time on a machine about twenty
+    seconds), and called once at one vertex of a one-state problem with the argument types
+    of every call, so that no control sample pays for its compilation."""
     import numba
 
     kernel = numba.njit(cache=True, error_model="numpy", nogil=True)(_margin)
