@@ -57,8 +57,8 @@ from orftpc_cosim.control.solution import STATUS_CODES, Candidate, MPCSolution
 from orftpc_cosim.errors import InfeasibleLMIError, SettingError
 
 #: The reduced solver's most Newton steps per sample (its answer, the centred fixed point of
-#: :func:`~orftpc_cosim.control.reduced.reduced_solve`, takes a median 19 and a 90th
-#: percentile 43 on the tuned paper scenario; one that runs out has none, and the full
+#: :func:`~orftpc_cosim.control.reduced.reduced_solve`, takes a median 14 and a 90th
+#: percentile 40 on the tuned paper scenario; one that runs out has none, and the full
 #: problem is solved instead).
 MAX_STEPS = 300
 

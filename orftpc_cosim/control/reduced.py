@@ -19,8 +19,11 @@ degree) is half of ``tol`` times the cost at its own centre (a fixed point,
 :func:`reduced_solve`). Its Hessian is diagonal plus low rank: ``1 / lambda_i^2``
 (and ``1 / sigma_j^2``), one rank-one term per bound row, and per vertex
 ``tr(S^-1 M_i S^-1 M_k) = <B_i, B_k>`` with ``B_i = L^-1 M_i L^-T`` (``S = L L^T``): rank
-``n(n+1)/2``. So each Newton step is solved by the Woodbury identity in ``O(K r^2)``,
-``r = V n(n+1)/2 + nu + nz``, where a dense Hessian would cost ``O(K^3)``.
+``n(n+1)/2``, ``svec(L^-1 M_i L^-T) = Gamma svec(M_i)`` with ``Gamma`` one small matrix per
+vertex applied to the library's packed triangles. So each Newton step is solved by the
+Woodbury identity in ``O(K r^2)``, ``r = V n(n+1)/2 + nu + nz``, where a dense Hessian would
+cost ``O(K^3)``; where its residual shows that Woodbury's subtraction lost the digits (the
+low-rank term many orders above the diagonal), by Cholesky of the Hessian itself.
 
 Any strictly feasible point is a certified answer (the module docstring of
 :mod:`~orftpc_cosim.control.hybrid`): the solver only makes it a good one. It starts from the
@@ -34,8 +37,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-#: Compiled once per machine and cached beside the sources (numba's cache is per file).
-jit = numba.njit(cache=True, error_model="numpy", nogil=True)
+#: Compiled once per machine and cached beside the sources (numba's cache is per file); the
+#: sums reassociated so that they vectorize (the answer, a centred fixed point, does not
+#: depend on their order: ``benchmarks/cpu_agreement.py``).
+jit = numba.njit(cache=True, error_model="numpy", nogil=True, fastmath={"reassoc", "contract"})
 
 _R2 = np.sqrt(2.0)
 #: Below this squared Newton decrement ``-g^T step`` Newton's method is in its region of
@@ -45,6 +50,15 @@ QUADRATIC = 1e-1
 #: ... until this one: the centre at ``t`` to rounding, so that the answer is a function of
 #: the data and not of the steps that reached it (whose number rounding may change).
 CENTERED = 1e-20
+#: A warm start's least distance to its state LMI, relative: the ray's minimizer
+#: (:func:`_scaled`) lies a few 1e-4 above the containment ``q``, where Newton's method can
+#: crawl along that boundary (225 steps for a test state the 1.05 q of earlier versions
+#: needed 28 for; 29 with this floor). With it the Newton steps per solve on the tuned paper
+#: scenario are a median 14 (13 without, 17 from 1.05 q).
+RAY_FLOOR = 1e-3
+#: The Newton system's relative residual above which its Woodbury solve is replaced by a
+#: Cholesky factorization of the Hessian itself (:func:`_newton`).
+WOODBURY = 1e-8
 #: ``t`` grows by this factor per centring.
 T_FACTOR = 20.0
 #: The relative distance of ``t`` to its fixed point ``2 m / (tol f(t))`` at which it is
@@ -87,21 +101,48 @@ def _lower_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 
 @jit
-def _stacked(lam: np.ndarray, M: np.ndarray, r: int, xx: np.ndarray) -> np.ndarray:
-    """``S_r = sum_i lam_i M[i, r] - x x^T``."""
+def _stacked(lam: np.ndarray, Mp: np.ndarray, r: int, xx: np.ndarray) -> np.ndarray:
+    """``S_r = sum_i lam_i M[i, r] - x x^T`` from the packed triangles (:func:`_packed`)."""
     n = xx.shape[0]
-    S = -xx.copy()
-    for i in range(lam.shape[0]):  # in place: no temporary per entry
-        a = lam[i]
-        if a != 0.0:
-            for p in range(n):
-                for q in range(n):
-                    S[p, q] += a * M[i, r, p, q]
+    S = np.empty((n, n))
+    k = 0
+    for a in range(n):
+        for b in range(a, n):
+            acc = -xx[a, b]
+            row = Mp[r, k]
+            for i in range(lam.shape[0]):
+                acc += lam[i] * row[i]
+            S[a, b] = S[b, a] = acc
+            k += 1
     return S
 
 
 @jit
-def _potential(lam, sig, c, M, U, W, xx, rho, t, soft) -> float:
+def _inside(lam, sig, Mp, U, W, xx, soft) -> bool:
+    """Whether ``(lam, sig)`` lies in the barrier's domain (where :func:`_potential` is
+    finite), without its logarithms."""
+    for i in range(lam.shape[0]):
+        if not lam[i] > 0.0:
+            return False
+    for j in range(U.shape[0]):
+        if not 1.0 - U[j] @ lam > 0.0:
+            return False
+    for j in range(W.shape[0]):
+        s = 1.0 - W[j] @ lam
+        if soft:
+            if not sig[j] > 0.0:
+                return False
+            s += sig[j]
+        if not s > 0.0:
+            return False
+    for r in range(Mp.shape[0]):
+        if not _cholesky(_stacked(lam, Mp, r, xx))[1]:
+            return False
+    return True
+
+
+@jit
+def _potential(lam, sig, c, Mp, U, W, xx, rho, t, soft) -> float:
     """``t f + phi`` at ``(lam, sig)``; ``inf`` outside the interior."""
     val = 0.0
     for i in range(lam.shape[0]):
@@ -123,8 +164,8 @@ def _potential(lam, sig, c, M, U, W, xx, rho, t, soft) -> float:
         if not s > 0.0:
             return np.inf
         val -= np.log(s)
-    for r in range(M.shape[1]):
-        L, ok = _cholesky(_stacked(lam, M, r, xx))
+    for r in range(Mp.shape[0]):
+        L, ok = _cholesky(_stacked(lam, Mp, r, xx))
         if not ok:
             return np.inf
         for k in range(L.shape[0]):
@@ -133,143 +174,314 @@ def _potential(lam, sig, c, M, U, W, xx, rho, t, soft) -> float:
 
 
 @jit
-def _newton(lam, sig, c, M, U, W, xx, rho, t, soft):
-    """The Newton step of ``t f + phi`` and the decrement ``-g^T step``."""
-    K, nz, V, n = lam.shape[0], W.shape[0], M.shape[1], xx.shape[0]
+def _newton(lam, sig, c, Mp, U, W, xx, rho, t, soft):
+    """The Newton step of ``t f + phi`` (``-H^-1 g``), the decrement ``g^T H^-1 g`` and the
+    central path's slope ``df/dt = -e^T H^-1 e`` (``e`` the cost's gradient: the centring
+    condition ``t e + grad phi = 0`` gives ``d lambda / dt = -H^-1 e``, ``H`` the barrier's
+    Hessian), at ``(lam, sig)``; ``Mp`` the library's packed ``M`` (:func:`_packed`)."""
+    K, nz, V, n = lam.shape[0], W.shape[0], Mp.shape[0], xx.shape[0]
     ns = nz if soft else 0
     N, tri = K + ns, n * (n + 1) // 2
     r = V * tri + U.shape[0] + nz
-    g, D, Q = np.zeros(N), np.zeros(N), np.zeros((N, r))
+    g, Di = np.empty(N), np.empty(N)  # the gradient; the diagonal's inverse
+    Qt = np.zeros((r, N))  # the low-rank term's factor, transposed: Hessian D + Qt^T Qt
     for i in range(K):
         g[i] = t * c[i] - 1.0 / lam[i]
-        D[i] = 1.0 / (lam[i] * lam[i])
+        Di[i] = lam[i] * lam[i]
     for j in range(ns):
         g[K + j] = t * rho - 1.0 / sig[j]
-        D[K + j] = 1.0 / (sig[j] * sig[j])
+        Di[K + j] = sig[j] * sig[j]
     col = 0
     for j in range(U.shape[0]):
-        s = 1.0 - U[j] @ lam
+        s = 1.0
         for i in range(K):
-            g[i] += U[j, i] / s
-            Q[i, col] = U[j, i] / s
+            s -= U[j, i] * lam[i]
+        for i in range(K):
+            q = U[j, i] / s
+            g[i] += q
+            Qt[col, i] = q
         col += 1
     for j in range(nz):
-        s = 1.0 - W[j] @ lam + (sig[j] if soft else 0.0)
+        s = 1.0 + (sig[j] if soft else 0.0)
         for i in range(K):
-            g[i] += W[j, i] / s
-            Q[i, col] = W[j, i] / s
+            s -= W[j, i] * lam[i]
+        for i in range(K):
+            q = W[j, i] / s
+            g[i] += q
+            Qt[col, i] = q
         if soft:
             g[K + j] -= 1.0 / s
-            Q[K + j, col] = -1.0 / s
+            Qt[col, K + j] = -1.0 / s
         col += 1
+    Li, Gam = np.empty((n, n)), np.empty((tri, tri))
     for v in range(V):
-        L, _ = _cholesky(_stacked(lam, M, v, xx))
-        Li = _lower_solve(L, np.eye(n))
-        T = np.empty((n, n))
-        for i in range(K):
-            Mi = M[i, v]
-            for p in range(n):  # T = L^-1 M_i
-                for q in range(n):
-                    acc = 0.0
-                    for k in range(p + 1):
-                        acc += Li[p, k] * Mi[k, q]
-                    T[p, q] = acc
-            k = col
-            for p in range(n):  # B = T L^-T, its upper triangle (symmetric)
-                for q in range(p, n):
-                    acc = 0.0
-                    for j in range(q + 1):
-                        acc += T[p, j] * Li[q, j]
-                    if q == p:
-                        g[i] -= acc
-                        Q[i, k] = acc
-                    else:
-                        Q[i, k] = _R2 * acc
-                    k += 1
+        L, _ = _cholesky(_stacked(lam, Mp, v, xx))
+        for j in range(n):  # Li = L^-1, lower triangular
+            Li[j, j] = 1.0 / L[j, j]
+            for p in range(j):
+                Li[p, j] = 0.0
+            for p in range(j + 1, n):
+                acc = 0.0
+                for k in range(j, p):
+                    acc -= L[p, k] * Li[k, j]
+                Li[p, j] = acc / L[p, p]
+        # Gam: svec(L^-1 M L^-T) = Gam mu(M), mu the packed upper triangle of M
+        ko = 0
+        for p in range(n):
+            for q in range(p, n):
+                so = 1.0 if p == q else _R2
+                ki = 0
+                for a in range(n):
+                    for b in range(a, n):
+                        e = Li[p, a] * Li[q, a] if a == b else (Li[p, a] * Li[q, b]
+                                                                 + Li[p, b] * Li[q, a])
+                        Gam[ko, ki] = so * e
+                        ki += 1
+                ko += 1
+        Mv = Mp[v]
+        ko = 0
+        for p in range(n):
+            for q in range(p, n):
+                row = Qt[col + ko]
+                for ki in range(tri):
+                    ga = Gam[ko, ki]
+                    if ga != 0.0:
+                        mrow = Mv[ki]
+                        for i in range(K):
+                            row[i] += ga * mrow[i]
+                if p == q:
+                    for i in range(K):
+                        g[i] -= row[i]
+                ko += 1
         col += tri
-    # (D + Q Q^T)^-1 g = D^-1 g - D^-1 Q (I + Q^T D^-1 Q)^-1 Q^T D^-1 g
-    y = g / D
-    Z = Q / D.reshape(-1, 1)
-    C = np.eye(r) + Q.T @ Z  # positive definite: its Cholesky factor solves it
+    # H^-1 v = D^-1 v - D^-1 Q (I + Q^T D^-1 Q)^-1 Q^T D^-1 v (Q = Qt^T), for v = g and for
+    # the cost's gradient e (c and rho): the step -H^-1 g and the slope -e^T H^-1 e
+    e = np.empty(N)
+    e[:K] = c
+    e[K:] = rho
+    y, ye = g * Di, e * Di
+    Zt = Qt * Di  # Q^T D^-1, row by row
+    C = np.empty((r, r))  # I + Q^T D^-1 Q, lower triangle: positive definite
+    w = np.empty((2, r))
+    for a in range(r):
+        acc, acce = 0.0, 0.0
+        for i in range(N):
+            acc += Qt[a, i] * y[i]
+            acce += Qt[a, i] * ye[i]
+        w[0, a], w[1, a] = acc, acce
+        for b in range(a + 1):
+            acc = 0.0
+            for i in range(N):
+                acc += Zt[a, i] * Qt[b, i]
+            C[a, b] = acc
+        C[a, a] += 1.0
     Lc, _ = _cholesky(C)
-    rhs = np.empty((r, 1))
-    rhs[:, 0] = Q.T @ y
-    v = _lower_solve(Lc, rhs)[:, 0]
-    w = np.empty(r)
-    for i in range(r - 1, -1, -1):  # L^T w = v
-        acc = v[i]
-        for k in range(i + 1, r):
-            acc -= Lc[k, i] * w[k]
-        w[i] = acc / Lc[i, i]
-    step = -(y - Z @ w)
-    return step, -(g @ step)
+    for u in range(2):  # Lc Lc^T w = Q^T D^-1 v
+        wu = w[u]
+        for a in range(r):
+            acc = wu[a]
+            for k in range(a):
+                acc -= Lc[a, k] * wu[k]
+            wu[a] = acc / Lc[a, a]
+        for a in range(r - 1, -1, -1):
+            acc = wu[a]
+            for k in range(a + 1, r):
+                acc -= Lc[k, a] * wu[k]
+            wu[a] = acc / Lc[a, a]
+    for a in range(r):
+        wa, we = w[0, a], w[1, a]
+        for i in range(N):
+            y[i] -= Zt[a, i] * wa
+            ye[i] -= Zt[a, i] * we
+    if _residual(Qt, Di, y, g) > WOODBURY * np.sqrt(g @ g):
+        # Woodbury cancels where the low-rank term outweighs the diagonal: the Hessian
+        # itself, Jacobi-scaled, by Cholesky
+        y, ye = _dense_solve(Qt, Di, g, e)
+    dec, slope = 0.0, 0.0
+    for i in range(N):
+        dec += g[i] * y[i]
+        slope -= e[i] * ye[i]
+    return -y, dec, slope
 
 
 @jit
-def _bound_rows(d, U, W, soft) -> float:
-    """The largest bound row at ``d`` (the input rows; the output rows too when hard)."""
-    h = 0.0
+def _residual(Qt, Di, y, g) -> float:
+    """``|H y - g|`` for ``H = diag(1 / Di) + Qt^T Qt``."""
+    r, N = Qt.shape
+    p = np.zeros(r)
+    for a in range(r):
+        for i in range(N):
+            p[a] += Qt[a, i] * y[i]
+    out = 0.0
+    for i in range(N):
+        acc = y[i] / Di[i] - g[i]
+        for a in range(r):
+            acc += Qt[a, i] * p[a]
+        out += acc * acc
+    return np.sqrt(out)
+
+
+@jit
+def _dense_solve(Qt, Di, g, e):
+    """``H^-1 g`` and ``H^-1 e`` for ``H = diag(1 / Di) + Qt^T Qt``, by Cholesky of ``H``
+    scaled to a unit diagonal."""
+    r, N = Qt.shape
+    H = np.empty((N, N))
+    for i in range(N):
+        for k in range(i + 1):
+            acc = 0.0
+            for a in range(r):
+                acc += Qt[a, i] * Qt[a, k]
+            H[i, k] = acc
+        H[i, i] += 1.0 / Di[i]
+    sc = np.empty(N)
+    for i in range(N):
+        sc[i] = 1.0 / np.sqrt(H[i, i])
+    for i in range(N):
+        for k in range(i + 1):
+            H[i, k] *= sc[i] * sc[k]
+    L, _ = _cholesky(H)
+    rhs = np.empty((N, 2))
+    rhs[:, 0], rhs[:, 1] = g * sc, e * sc
+    z = _lower_solve(L, rhs)
+    out = np.empty((N, 2))
+    for u in range(2):
+        for i in range(N - 1, -1, -1):
+            acc = z[i, u]
+            for k in range(i + 1, N):
+                acc -= L[k, i] * out[k, u]
+            out[i, u] = acc / L[i, i]
+    return out[:, 0] * sc, out[:, 1] * sc
+
+
+@jit
+def _packed(M):
+    """The upper triangles of the ``M_{r,i}``, ``(V, n(n+1)/2, K)``: per vertex and entry of
+    the triangle (row by row), the library's values."""
+    K, V, n = M.shape[0], M.shape[1], M.shape[2]
+    Mp = np.empty((V, n * (n + 1) // 2, K))
+    for v in range(V):
+        k = 0
+        for a in range(n):
+            for b in range(a, n):
+                for i in range(K):
+                    Mp[v, k, i] = M[i, v, a, b]
+                k += 1
+    return Mp
+
+
+@jit
+def _bound_rows(d, U, W, soft) -> np.ndarray:
+    """The bound rows at ``d``: ``U^T d`` (and ``W^T d`` when the outputs are hard)."""
+    h = np.empty(U.shape[0] + (0 if soft else W.shape[0]))
     for j in range(U.shape[0]):
-        h = max(h, U[j] @ d)
+        h[j] = U[j] @ d
     if not soft:
         for j in range(W.shape[0]):
-            h = max(h, W[j] @ d)
+            h[U.shape[0] + j] = W[j] @ d
     return h
 
 
 @jit
-def _containment(d, M, x) -> float:
-    """``max_r x^T M_r(d)^-1 x`` (``inf`` where an ``M_r(d)`` is not positive definite)."""
-    q = 0.0
+def _containment(d, M, x) -> np.ndarray:
+    """``x^T M_r(d)^-1 x`` per vertex (``inf`` where ``M_r(d)`` is not positive definite)."""
+    n = x.shape[0]
+    q = np.empty(M.shape[1])
     for r in range(M.shape[1]):
-        S = np.zeros((x.shape[0], x.shape[0]))
+        S = np.zeros((n, n))
         for i in range(d.shape[0]):
             S += d[i] * M[i, r]
         L, ok = _cholesky(S)
         if not ok:
-            return np.inf
-        col = np.empty((x.shape[0], 1))
+            q[:] = np.inf
+            return q
+        col = np.empty((n, 1))
         col[:, 0] = x
-        z = _lower_solve(L, col)
-        q = max(q, float(np.sum(z * z)))
+        q[r] = np.sum(_lower_solve(L, col) ** 2)
     return q
 
 
 @jit
-def _scaled(d, x, M, U, W, soft, warm):
-    """``alpha d`` strictly feasible, ``alpha`` in ``(q, 1 / h)`` (``q`` the containment of
-    ``d``, ``h`` its largest bound row): the geometric mean ``sqrt(q / h)``, or for a warm
-    start the least of it and ``1.05 q`` (the previous point rescaled to the new state, just
-    inside its state LMI, where the optimum's lies); and ``q h`` (``>= 1``: no ``alpha``)."""
-    q, h = _containment(d, M, x), _bound_rows(d, U, W, soft)
-    if not q * h < 1.0:
-        return d, q * h
-    lo, hi = q, 1.0 / max(h, 1e-300)
-    a = np.sqrt(lo * hi)
-    if warm:
-        a = min(1.05 * lo, a)
-    return a * d, q * h
+def _ray(f, q, h, K, n, t) -> float:
+    r"""The ``alpha`` in ``(max q, 1 / max h)`` that minimizes ``t f + phi`` along a ray
+    ``alpha d`` (``sigma`` aside; ``f = c^T d``, ``q_r`` the containments and ``h_j`` the bound
+    rows of ``d``, ``K`` entries, ``n`` states): ``log det(alpha M_r(d) - x x^T) = n log alpha
+    + log(1 - q_r / alpha) + const``, so the derivative ``t f - (K + V n) / alpha + sum_j h_j /
+    (1 - alpha h_j) - sum_r q_r / (alpha (alpha - q_r))`` increases with ``alpha`` from
+    ``-inf`` to ``+inf`` over the interval; its zero by bisection in ``log alpha``."""
+    lo, hi = q.max(), 1.0 / max(h.max() if h.size else 0.0, 1e-300)
+    deg = K + q.size * n
+    for _ in range(200):
+        a = np.sqrt(lo * hi)
+        if not (lo < a < hi) or hi - lo <= 1e-12 * hi:
+            break
+        der = t * f - deg / a
+        for j in range(h.size):
+            der += h[j] / (1.0 - a * h[j])
+        for r in range(q.size):
+            der -= q[r] / (a * (a - q[r]))
+        if der > 0.0:
+            hi = a
+        else:
+            lo = a
+    return np.sqrt(lo * hi)
 
 
 @jit
-def _start(x, c, M, U, W, rho, soft, warm):
+def _scaled(d, x, c, M, U, W, soft, warm, t):
+    """``alpha d`` strictly feasible, ``alpha`` in ``(q, 1 / h)`` (``q`` the largest
+    containment of ``d``, ``h`` its largest bound row): the geometric mean ``sqrt(q / h)``;
+    for a warm start the least of it and ``1.05 q`` (the previous point rescaled to the new
+    state, just inside its state LMI, where the optimum's lies), or at ``t > 0`` (its first
+    centring's ``t`` known) the minimizer of ``t f + phi`` along the ray (:func:`_ray`: the
+    start nearest that centre in its direction), at least ``(1 +`` :data:`RAY_FLOOR` ``) q`` where
+    that is below ``1 / h``; and ``q h`` (``>= 1``: no ``alpha``)."""
+    q, h = _containment(d, M, x), _bound_rows(d, U, W, soft)
+    qm, hm = q.max(), (h.max() if h.size else 0.0)
+    if not qm * hm < 1.0:
+        return d, qm * hm
+    a = np.sqrt(qm / max(hm, 1e-300))
+    if warm and t > 0.0:
+        ray = _ray(c @ d, q, h, d.shape[0], x.shape[0], t)
+        return max(ray, min((1.0 + RAY_FLOOR) * qm, a)) * d, qm * hm
+    return (min(1.05 * qm, a) if warm else a) * d, qm * hm
+
+
+@jit
+def _central_slack(lam, W, rho, t) -> np.ndarray:
+    """The soft outputs' ``sigma`` that minimizes ``t f + phi`` at ``lam``: per row, with
+    ``a = 1 - W_j lam``, ``t rho = 1 / sigma + 1 / (sigma + a)``, the root of ``t rho
+    sigma^2 + (t rho a - 2) sigma - a = 0`` with ``sigma > max(0, -a)``."""
+    sig = np.empty(W.shape[0])
+    tr = t * rho
+    for j in range(W.shape[0]):
+        a = 1.0 - W[j] @ lam
+        sig[j] = ((2.0 - tr * a) + np.sqrt(tr * tr * a * a + 4.0)) / (2.0 * tr)
+    return sig
+
+
+@jit
+def _start(x, c, M, U, W, rho, soft, warm, t):
     """A strictly feasible ``(lam, sig)``, whether one was found and whether it is the warm
     start: the previous ``lambda`` (or blended with the mean) where :func:`_scaled` makes it
-    feasible, else of the directions ``d`` (each entry alone, their mean) the one with the
-    least ``q h``; ``sigma`` just above the least slack."""
+    feasible (along its ray to the centre at ``t`` where ``t > 0``), else of the directions
+    ``d`` (each entry alone, their mean) the one with the least ``q h``; ``sigma`` at its
+    centre given ``lam`` for such a warm start (:func:`_central_slack`), else just above the
+    least slack."""
     K = M.shape[0]
     sig = np.ones(W.shape[0])
     lam, found, is_warm = np.ones(K) / K, False, False
     if warm.shape[0] == K and np.all(warm >= 0.0) and warm.sum() > 0.0:
         d = np.maximum(warm / warm.sum(), 1e-9)
         for mix in (0.0, 0.1, 0.5):  # the previous point, then blended with the mean
-            lam, qh = _scaled((1.0 - mix) * d + mix / K, x, M, U, W, soft, True)
+            lam, qh = _scaled((1.0 - mix) * d + mix / K, x, c, M, U, W, soft, True,
+                              t if mix == 0.0 else 0.0)
             if qh < 1.0:
                 found = is_warm = True
                 break
     if not found:  # weights ~ 1 / c first: where t c_i lambda_i ~ 1, as on the central path
         inv = 1.0 / np.maximum(c, 1e-300)
-        lam, qh = _scaled(inv / inv.sum(), x, M, U, W, soft, False)
+        lam, qh = _scaled(inv / inv.sum(), x, c, M, U, W, soft, False, 0.0)
         found = qh < 1.0
     if not found:
         best = np.inf
@@ -279,36 +491,41 @@ def _start(x, c, M, U, W, rho, soft, warm):
                 d[cand] += 1.0
             else:
                 d[:] += 1.0 / K
-            a, qh = _scaled(d, x, M, U, W, soft, False)
+            a, qh = _scaled(d, x, c, M, U, W, soft, False, 0.0)
             if qh < best:
                 best, lam = qh, a
         found = best < 1.0
-    if soft:  # just above the least slack, adding 1e-3 of the cost's rho sigma
+    if soft and is_warm and t > 0.0:
+        sig = _central_slack(lam, W, rho, t)
+    elif soft:  # just above the least slack, adding 1e-3 of the cost's rho sigma
         for j in range(W.shape[0]):
             sig[j] = max(W[j] @ lam - 1.0, 0.0) + 1e-3 * (c @ lam) / (rho * W.shape[0])
     return lam, sig, found, is_warm
 
 
 @jit
-def _center(lam, sig, c, M, U, W, xx, rho, t, soft, steps, max_steps):
+def _center(lam, sig, c, Mp, U, W, xx, rho, t, soft, steps, max_steps):
     """Newton's method on ``t f + phi`` from ``(lam, sig)``: damped steps ``1 / (1 +
     lambda)`` (``lambda^2`` the decrement; Nesterov and Nemirovski's step for a
     self-concordant function, which lowers it by at least ``lambda - log(1 + lambda)``),
     backtracked to stay inside and decrease it, and full steps once the squared decrement is
     below :data:`QUADRATIC`, until it is below :data:`CENTERED` (or stops halving:
-    rounding's floor) or ``max_steps`` steps in all. Returns the point, the steps and
-    whether it is centred."""
+    rounding's floor) or ``max_steps`` steps in all, or a decrement below ``-CENTERED`` (an
+    indefinite Hessian: not centred). Returns the point, the steps, whether it is centred and
+    the central path's slope ``df/dt`` there (:func:`_newton`)."""
     K, ns = lam.shape[0], (W.shape[0] if soft else 0)
     last = np.inf
     while steps < max_steps:
-        step, dec = _newton(lam, sig, c, M, U, W, xx, rho, t, soft)
+        step, dec, slope = _newton(lam, sig, c, Mp, U, W, xx, rho, t, soft)
         steps += 1
+        if not dec >= -CENTERED:  # a Hessian that rounding left indefinite (or not finite)
+            break
         if not dec > CENTERED or dec > 0.5 * last:  # centred, or at rounding's floor
-            return lam, sig, steps, True
+            return lam, sig, steps, True, slope
         if dec < QUADRATIC:
             last = dec
             nl, nsig = lam + step[:K], (sig + step[K:] if soft else sig)
-            if np.isfinite(_potential(nl, nsig, c, M, U, W, xx, rho, t, soft)):
+            if _inside(nl, nsig, Mp, U, W, xx, soft):
                 lam, sig = nl, nsig
                 continue
         a = 1.0 / (1.0 + np.sqrt(dec)) if dec >= QUADRATIC else 1.0
@@ -318,16 +535,16 @@ def _center(lam, sig, c, M, U, W, xx, rho, t, soft, steps, max_steps):
         for j in range(ns):
             if step[K + j] < 0.0:
                 a = min(a, -0.99 * sig[j] / step[K + j])
-        phi0 = _potential(lam, sig, c, M, U, W, xx, rho, t, soft)
+        phi0 = _potential(lam, sig, c, Mp, U, W, xx, rho, t, soft)
         while a > 1e-12:
             nl, nsig = lam + a * step[:K], (sig + a * step[K:] if soft else sig)
-            if _potential(nl, nsig, c, M, U, W, xx, rho, t, soft) <= phi0 - 0.01 * a * dec:
+            if _potential(nl, nsig, c, Mp, U, W, xx, rho, t, soft) <= phi0 - 0.01 * a * dec:
                 lam, sig = nl, nsig
                 break
             a *= 0.5
         if a <= 1e-12:
             break
-    return lam, sig, steps, False
+    return lam, sig, steps, False, 0.0
 
 
 @jit
@@ -344,14 +561,16 @@ def reduced_solve(x, c, M, U, W, rho, soft, warm, tol, max_steps, warm_t=0.0):
     From a warm start it centres first at ``warm_t`` where given, else at
     ``t = 2 m / (tol f_0)`` (``f_0`` the start's cost); from a cold one it follows the
     barrier method's path from ``t = m / f_0``, each centring at ``t`` times
-    :data:`T_FACTOR` or at the next estimate of the fixed point where that is less: after
-    one centred point ``g(t) = 2 m / (tol f)``; after two, ``(t_0, f_0)`` and ``(t_1, f_1)``,
-    the secant step of the model ``f(t) = alpha + beta / t`` through them (on the central
-    path the cost exceeds the dual objective by exactly ``m / t``, so the model is nearly
-    exact at large ``t``), ``t = (2 m - tol beta) / (tol alpha)``, where it lies within
-    ``tol |g(t) - t|`` of ``g(t)``, as the fixed point does (``|t^* - g(t)| <= (tol / 2)
-    |t^* - t|`` by the contraction), else ``g(t)``: one centring fewer in most solves
-    (median 23 -> 19 Newton steps on the tuned paper scenario), the same fixed point.
+    :data:`T_FACTOR` or at the next estimate of the fixed point where that is less: the
+    fixed point of the model ``f(t) = alpha + beta / t`` with the centre's ``f`` and slope
+    ``df/dt`` (:func:`_newton`; on the central path the cost exceeds the dual objective by
+    exactly ``m / t``, so the model is nearly exact at large ``t``), ``beta = -t^2 df/dt``,
+    ``t = (2 m - tol beta) / (tol alpha)``, where it lies within ``tol |g(t) - t|`` of the
+    plain map's ``g(t) = 2 m / (tol f)``, as the fixed point does (``|t^* - g(t)| <= (tol /
+    2) |t^* - t|`` by the contraction), else ``g(t)``. From a warm start the first centring
+    starts on the previous ``lambda``'s ray at its potential's minimum (:func:`_scaled`).
+    With both, a median 14 Newton steps per solve on the tuned paper scenario (19 with the
+    secant through two centres and the start at ``1.05 q``); the same fixed point.
 
     Parameters
     ----------
@@ -392,31 +611,31 @@ def reduced_solve(x, c, M, U, W, rho, soft, warm, tol, max_steps, warm_t=0.0):
     """
     U, W = np.ascontiguousarray(U.T), np.ascontiguousarray(W.T)  # rows per bound
     xx = np.outer(x, x)
-    lam, sig, found, is_warm = _start(x, c, M, U, W, rho, soft, warm)
+    lam, sig, found, is_warm = _start(x, c, M, U, W, rho, soft, warm, warm_t)
     if not found:
         return lam, sig, False, 0, 0.0
     K, V, n = c.shape[0], M.shape[1], x.shape[0]
+    Mp = _packed(M)
     ns = W.shape[0] if soft else 0
     m = K + ns + U.shape[0] + W.shape[0] + V * n
     f = max(c @ lam + (rho * sig.sum() if soft else 0.0), 1e-300)
     t = (warm_t if warm_t > 0.0 else m / (0.5 * tol * f)) if is_warm else m / f
-    steps, t_last, f_last = 0, 0.0, 0.0
+    steps = 0
     while steps < max_steps:
-        lam, sig, steps, centred = _center(lam, sig, c, M, U, W, xx, rho, t, soft, steps,
-                                           max_steps)
+        lam, sig, steps, centred, slope = _center(lam, sig, c, Mp, U, W, xx, rho, t, soft,
+                                                  steps, max_steps)
         if not centred:
             break
         f = max(c @ lam + (rho * sig.sum() if soft else 0.0), 1e-300)
         target = m / (0.5 * tol * f)
         if abs(target - t) <= FIXED_POINT * t:
             return lam, sig, True, steps, t
-        if t_last > 0.0 and t != t_last:  # the secant step of f = alpha + beta / t
-            beta = (f_last - f) / (1.0 / t_last - 1.0 / t)
-            alpha = f - beta / t
-            secant = (2.0 * m - tol * beta) / (tol * alpha) if alpha > 0.0 else 0.0
-            if abs(secant - target) <= tol * abs(target - t):  # where the fixed point lies
-                target = secant
-        t_last, f_last = t, f
+        # the fixed point of the model f = alpha + beta / t with f and df/dt of this centre
+        beta = -slope * t * t
+        alpha = f - beta / t
+        model = (2.0 * m - tol * beta) / (tol * alpha) if alpha > 0.0 else 0.0
+        if abs(model - target) <= tol * abs(target - t):  # where the fixed point lies
+            target = model
         t = min(t * T_FACTOR, target)
     return lam, sig, False, steps, t
 

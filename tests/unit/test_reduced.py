@@ -8,7 +8,15 @@ import pytest
 from orftpc_cosim.control.hybrid import MAX_STEPS, HybridMPC
 from orftpc_cosim.control.offline import geometric_states
 from orftpc_cosim.control.online import RobustMPC
-from orftpc_cosim.control.reduced import _newton, _start, combination, reduced_solve
+from orftpc_cosim.control.reduced import (
+    _bound_rows,
+    _containment,
+    _newton,
+    _packed,
+    _start,
+    combination,
+    reduced_solve,
+)
 from orftpc_cosim.model.lpv import QUARTER_CAR_SX, quarter_car_lpv
 from orftpc_cosim.model.quarter_car import QuarterCarParameters
 
@@ -81,21 +89,16 @@ def test_a_state_beyond_every_combination_is_reported_infeasible(lib):
     assert not reduced_solve(x, c, M, U, W, h.rho, h.soft, np.zeros(0), h.tol, MAX_STEPS)[2]
 
 
-def test_newton_step_solves_the_dense_newton_system(lib):
-    """The Woodbury step equals ``-H^-1 g`` of the barrier ``t f + phi`` written out densely
-    (gradient and Hessian of each log term, the log-determinants' ``tr(S^-1 M_i S^-1 M_k)``)."""
-    h, (c, M, U, W) = lib
-    x = STATES[0]
-    Ut, Wt = np.ascontiguousarray(U.T), np.ascontiguousarray(W.T)
-    lam, sig, found, _ = _start(x, c, M, Ut, Wt, h.rho, h.soft, np.zeros(0))
-    assert found
-    t, K, soft = 3.0 / c.mean(), len(c), h.soft
+def dense_newton(lam, sig, c, M, U, W, x, rho, t, soft):
+    """Gradient and Hessian of the barrier ``t f + phi`` written out densely (each log
+    term's, the log-determinants' ``tr(S^-1 M_i S^-1 M_k)``), and the cost's gradient."""
+    K = len(c)
     ns = W.shape[1] if soft else 0
-    g = np.r_[t * c - 1 / lam, t * h.rho - 1 / sig] if soft else t * c - 1 / lam
+    g = np.r_[t * c - 1 / lam, t * rho - 1 / sig] if soft else t * c - 1 / lam
     H = np.diag(np.r_[1 / lam**2, 1 / sig**2] if soft else 1 / lam**2)
-    rows = [np.r_[u, np.zeros(ns)] for u in Ut]
-    rows += [np.r_[w, -np.eye(ns)[j]] if soft else w for j, w in enumerate(Wt)]
-    slack = [1 - Ut @ lam, 1 - Wt @ lam + (sig if soft else 0)]
+    rows = [np.r_[u, np.zeros(ns)] for u in U.T]
+    rows += [np.r_[w, -np.eye(ns)[j]] if soft else w for j, w in enumerate(W.T)]
+    slack = [1 - U.T @ lam, 1 - W.T @ lam + (sig if soft else 0)]
     for a, s in zip(rows, np.concatenate(slack)):
         g += a / s
         H += np.outer(a, a) / s**2
@@ -104,10 +107,49 @@ def test_newton_step_solves_the_dense_newton_system(lib):
         P = np.array([Si @ M[i, r] for i in range(K)])
         g[:K] -= np.einsum("kii->k", P)
         H[:K, :K] += np.einsum("iab,kba->ik", P, P)
-    step, dec = _newton(lam, sig, c, M, Ut, Wt, np.outer(x, x), h.rho, t, soft)
-    np.testing.assert_allclose(step, -np.linalg.solve(H, g), rtol=1e-8, atol=1e-12 * np.abs(
+    return g, H, (np.r_[c, rho * np.ones(ns)] if soft else c)
+
+
+def check_newton(lam, sig, c, M, U, W, x, rho, t, soft):
+    """``_newton``'s step ``-H^-1 g``, decrement ``g^T H^-1 g`` and slope ``-e^T H^-1 e``
+    against the dense system's."""
+    Ut, Wt = np.ascontiguousarray(U.T), np.ascontiguousarray(W.T)
+    g, H, e = dense_newton(lam, sig, c, M, U, W, x, rho, t, soft)
+    step, dec, slope = _newton(lam, sig, c, _packed(M), Ut, Wt, np.outer(x, x), rho, t, soft)
+    np.testing.assert_allclose(step, -np.linalg.solve(H, g), rtol=1e-7, atol=1e-12 * np.abs(
         step).max())
     assert dec == pytest.approx(g @ np.linalg.solve(H, g), rel=1e-8)
+    assert slope == pytest.approx(-e @ np.linalg.solve(H, e), rel=1e-8)
+
+
+def test_newton_step_solves_the_dense_newton_system(lib):
+    """The Woodbury step, decrement and central-path slope equal the dense system's."""
+    h, (c, M, U, W) = lib
+    x = STATES[0]
+    Ut, Wt = np.ascontiguousarray(U.T), np.ascontiguousarray(W.T)
+    lam, sig, found, _ = _start(x, c, M, Ut, Wt, h.rho, h.soft, np.zeros(0), 0.0)
+    assert found
+    check_newton(lam, sig, c, M, U, W, x, h.rho, 3.0 / c.mean(), h.soft)
+
+
+def test_newton_step_where_woodbury_cancels(lib):
+    """Where one weight is large and the state LMI nearly active (the low-rank term
+    outweighs the diagonal by many orders), the Woodbury solve loses the step's digits; the
+    step, decrement and slope are still the dense system's (the Hessian itself factored)."""
+    h, (c, M, U, W) = lib
+    x = STATES[1]
+    d = np.full(len(c), 1e-6)
+    d[0] = 1.0
+    Ut, Wt = np.ascontiguousarray(U.T), np.ascontiguousarray(W.T)
+    q = _containment(d, M, x).max()
+    lam = (1 + 1e-7) * q * d
+    assert _bound_rows(lam, Ut, Wt, h.soft).max(initial=0.0) < 1.0
+    sig = np.ones(W.shape[1]) + np.maximum(Wt @ lam - 1.0, 0.0)
+    t = 1e3 / c.mean()
+    Qt_scale = 1.0 / (lam[0] * np.linalg.eigvalsh(np.tensordot(lam, M[:, 0], 1)
+                                                  - np.outer(x, x)).min())
+    assert Qt_scale > 1e6  # the state LMI's curvature outweighs lambda_0's own
+    check_newton(lam, sig, c, M, U, W, x, h.rho, t, h.soft)
 
 
 def test_rounding_does_not_move_the_answer(lib):
