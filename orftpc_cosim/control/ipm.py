@@ -830,7 +830,7 @@ def _direction(Kl, Kc, st, L, sc, Gs, rx, bz, q, d, Ri, nl, bn, br, bm):
 
 @jit
 def iterate(c, G, h, nl, bn, st, Gs, x, s, z, feas_tol, dual_tol, gap_rel, gap_abs, max_iter,
-             min_step, max_cond, center):
+             min_step, max_cond, center, warm_gap, mx, ms, mz):
     """The predictor-corrector iteration of the module docstring from ``(x, s, z)``, ``s``
     and ``z`` inside the cone: ``(code, iterations, x, s, z, gap, residual)``, the code an
     index of :data:`~orftpc_cosim.control.ipm.IPM_STATUSES`; the point the last iterate after
@@ -846,8 +846,11 @@ def iterate(c, G, h, nl, bn, st, Gs, x, s, z, feas_tol, dual_tol, gap_rel, gap_a
         ``G``'s structure (:func:`structure`) and rows (:func:`csr`).
     x, s, z
         The starting point.
-    feas_tol, dual_tol, gap_rel, gap_abs, max_iter, min_step, max_cond, center
+    feas_tol, dual_tol, gap_rel, gap_abs, max_iter, min_step, max_cond, center, warm_gap
         As :class:`~orftpc_cosim.control.ipm.InteriorPoint`.
+    mx, ms, mz
+        Overwritten with each iterate whose gap is at least ``warm_gap`` times the central
+        point's (``warm_gap > 0``): the next solve's warm start.
     """
     m, nv = G.shape
     br, bm, bl, nmat, nlam = blocks(nl, bn)
@@ -872,6 +875,8 @@ def iterate(c, G, h, nl, bn, st, Gs, x, s, z, feas_tol, dual_tol, gap_rel, gap_a
         res = max(pres, dres)
         # the central point's gap nu mu_t = max(gap_abs, gap_rel |c^T x|)
         mu_t = max(gap_abs, gap_rel * abs(c @ x)) / nu
+        if warm_gap > 0.0 and gap >= warm_gap * nu * mu_t:
+            mx[:], ms[:], mz[:] = x, s, z
         if center > 0.0:
             cen = 0.0
             for i in range(nl):
@@ -1081,6 +1086,11 @@ class InteriorPoint:
         Iteration limit (then ``"stall"``).
     shift : float
         Interior shift of a warm start.
+    warm_gap : float
+        Where ``> 0``, a warm start is not the last solution but the last iterate of its
+        solve whose gap was at least this many times the final one (further inside the
+        cone, nearer the central path than the solution with its shift: it has room for the
+        next problem's data), else the solution.
     min_step : float
         A shorter step ends the solve as ``"stall"``.
     max_cond : float
@@ -1104,7 +1114,8 @@ class InteriorPoint:
     def __init__(self, c: np.ndarray, nonneg: int, psd, feas_tol: float = 1e-8,
                  dual_tol: float = 1e-6, gap_rel: float = 1e-6, gap_abs: float = 1e-12,
                  max_iter: int = 80, shift: float = 1e-2, min_step: float = 1e-8,
-                 max_cond: float = np.inf, center: float = 0.0, _compile: bool = True):
+                 max_cond: float = np.inf, center: float = 0.0, warm_gap: float = 0.0,
+                 _compile: bool = True):
         self.c = np.asarray(c, float)
         if self.c.ndim != 1 or not self.c.size:
             raise DimensionError(f"c must be a nonempty vector; got shape {self.c.shape}")
@@ -1120,8 +1131,9 @@ class InteriorPoint:
         self.feas_tol, self.dual_tol = feas_tol, dual_tol
         self.gap_rel, self.gap_abs = gap_rel, gap_abs
         self.max_iter, self.shift, self.min_step = max_iter, shift, min_step
-        self.max_cond, self.center = max_cond, center
-        #: The last solution ``(x, s, z)`` when that solve ended solved, for a warm start.
+        self.max_cond, self.center, self.warm_gap = max_cond, center, warm_gap
+        #: The next warm start ``(x, s, z)`` when the last solve ended solved (its solution,
+        #: or with ``warm_gap`` an iterate before it).
         self.warm: tuple | None = None
         self._pattern: tuple | None = None
         if _compile:
@@ -1189,7 +1201,7 @@ class InteriorPoint:
                 x, s, z = cold_start(self.c, G, h, nl, bn)
             except np.linalg.LinAlgError:  # a rank-deficient G
                 return IPMResult(np.zeros_like(self.c), "stall", 0, np.inf, np.inf)
-        return IPMRun(G, h, *self._sparsity(G), x.copy(), s, z)
+        return IPMRun(G, h, *self._sparsity(G), x.copy(), s, z, x.copy(), s.copy(), z.copy())
 
     def advance(self, run: IPMRun, iterations: int) -> IPMResult | None:
         """At most ``iterations`` more steps of ``run`` (:meth:`begin`): its result where it
@@ -1209,13 +1221,14 @@ class InteriorPoint:
         code, k, x, s, z, gap, res = iterate(
             self.c, run.G, run.h, self.nl, self.sizes, run.st, run.Gs, run.x, run.s, run.z,
             self.feas_tol, self.dual_tol, self.gap_rel, self.gap_abs, n, self.min_step,
-            self.max_cond, self.center)
+            self.max_cond, self.center, self.warm_gap, run.mx, run.ms, run.mz)
         run.iterations += int(k)
         if code == 3 and run.iterations < self.max_iter:
             run.x, run.s, run.z = x, s, z
             return None
         status = "stall" if code == 3 else IPM_STATUSES[code]
-        self.warm = (x, s, z) if status == "solved" else None
+        start = (run.mx, run.ms, run.mz) if self.warm_gap > 0.0 else (x, s, z)
+        self.warm = start if status == "solved" else None
         return IPMResult(x, status, run.iterations, float(gap), float(res))
 
 
@@ -1231,6 +1244,8 @@ class IPMRun:
         ``G``'s structure (:func:`structure`, :func:`csr`).
     x, s, z : ndarray
         Its point.
+    mx, ms, mz : ndarray
+        The next solve's warm start (:class:`InteriorPoint`'s ``warm_gap``).
     iterations : int
         The steps taken.
     """
@@ -1242,6 +1257,9 @@ class IPMRun:
     x: np.ndarray
     s: np.ndarray
     z: np.ndarray
+    mx: np.ndarray
+    ms: np.ndarray
+    mz: np.ndarray
     iterations: int = 0
 
 
@@ -1249,6 +1267,17 @@ class IPMRun:
 #: ``gap_rel`` of gamma, to this relative accuracy (a unique point, where the optimum's face
 #: leaves the gain free; :class:`InteriorPoint`'s ``center``).
 CENTRALITY = 1e-6
+#: The online ipm's warm start: the last iterate of the previous solve with at least this
+#: many times the final gap, shifted by :data:`WARM_SHIFT` (:class:`InteriorPoint`'s
+#: ``warm_gap`` and ``shift``). From the previous solution shifted by 1e-2 instead, the first
+#: three or four steps of a solve are blocked (step lengths of 0.00-0.03: the solution's
+#: small eigenvalues leave no room for the next state's data); on the paper scenario's
+#: trajectory the iterations go from a mean 16.5 to 13.0 (parameter-dependent) and 13.6 to
+#: 12.3 (common), the gains the same to 2e-9. (1e3 gave 12.6 there, but one of the hybrid's
+#: warm full solves, from several samples back, stalled at its first step on one CPU and not
+#: on another.)
+WARM_GAP = 1e4
+WARM_SHIFT = 1e-3
 
 
 class InteriorPointSolver:
@@ -1283,7 +1312,8 @@ class InteriorPointSolver:
                                f"this problem has {d}")
         self.compiled, self.layout = compiled, layout
         self.ipm = InteriorPoint(compiled.c, d.nonneg, d.psd,
-                                 **{"center": CENTRALITY, **(options or {})})
+                                 **{"center": CENTRALITY, "warm_gap": WARM_GAP,
+                                    "shift": WARM_SHIFT, **(options or {})})
         self._dense: tuple | None = None  # A_0 dense and each Delta A_k's (k, entries, values)
         self._data: tuple | None = None  # the last values and their (G, h)
 
