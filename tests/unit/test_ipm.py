@@ -90,6 +90,27 @@ def test_a_warm_start_from_a_nearby_problem_takes_fewer_iterations():
     assert c @ warm.x == pytest.approx(c @ again.x, rel=1e-6)
 
 
+def test_warm_gap_starts_from_an_iterate_before_the_end_and_lands_on_the_same_point():
+    """With ``warm_gap``, the point kept for the next warm start is an iterate of the solve
+    whose gap is at least ``warm_gap`` times the central point's, not the solution; a warm
+    solve from it (the data moved) stops at the same central point as a cold solve, to the
+    centrality asked."""
+    c, G, h, nl, sizes = random_sdp(11)
+    ipm = InteriorPoint(c, nl, sizes, center=1e-9, warm_gap=1e4, shift=1e-3)
+    first = ipm.solve(G, h, warm=False)
+    assert first.status == "solved"
+    x, s, z = ipm.warm
+    assert not np.array_equal(x, first.x)
+    lam = k._scalings(s, z, nl, np.array(sizes), *k.blocks(nl, np.array(sizes)))[2]
+    gap = s[:nl] @ z[:nl] + lam @ lam  # the central point's gap is gap_rel |c^T x|
+    assert gap >= 1e4 * 1e-6 * abs(c @ x) * (1 - 1e-9)
+    moved = h * (1 + 1e-2)
+    warm = ipm.solve(G, moved, warm=True)
+    cold = InteriorPoint(c, nl, sizes, center=1e-9).solve(G, moved, warm=False)
+    assert warm.status == cold.status == "solved"
+    np.testing.assert_allclose(warm.x, cold.x, rtol=0, atol=1e-7 * np.abs(cold.x).max())
+
+
 def test_an_lp_has_its_closed_form_optimum():
     """min x1 + 2 x2 s.t. x1 + x2 >= 1, x >= 0 (as G x + s = h): the optimum is x = (1, 0)."""
     c = np.array([1.0, 2.0])
