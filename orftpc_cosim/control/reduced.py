@@ -101,6 +101,21 @@ def _lower_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 
 @jit
+def _cho_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``(L L^T)^-1 B`` for lower-triangular ``L``."""
+    n, p = B.shape
+    Y = _lower_solve(L, B)
+    out = np.empty((n, p))
+    for c in range(p):
+        for i in range(n - 1, -1, -1):
+            acc = Y[i, c]
+            for k in range(i + 1, n):
+                acc -= L[k, i] * out[k, c]
+            out[i, c] = acc / L[i, i]
+    return out
+
+
+@jit
 def _stacked(lam: np.ndarray, Mp: np.ndarray, r: int, xx: np.ndarray) -> np.ndarray:
     """``S_r = sum_i lam_i M[i, r] - x x^T`` from the packed triangles (:func:`_packed`)."""
     n = xx.shape[0]
@@ -262,34 +277,22 @@ def _newton(lam, sig, c, Mp, U, W, xx, rho, t, soft):
     y, ye = g * Di, e * Di
     Zt = Qt * Di  # Q^T D^-1, row by row
     C = np.empty((r, r))  # I + Q^T D^-1 Q, lower triangle: positive definite
-    w = np.empty((2, r))
+    w = np.empty((r, 2))  # Q^T D^-1 g and Q^T D^-1 e
     for a in range(r):
         acc, acce = 0.0, 0.0
         for i in range(N):
             acc += Qt[a, i] * y[i]
             acce += Qt[a, i] * ye[i]
-        w[0, a], w[1, a] = acc, acce
+        w[a, 0], w[a, 1] = acc, acce
         for b in range(a + 1):
             acc = 0.0
             for i in range(N):
                 acc += Zt[a, i] * Qt[b, i]
             C[a, b] = acc
         C[a, a] += 1.0
-    Lc, _ = _cholesky(C)
-    for u in range(2):  # Lc Lc^T w = Q^T D^-1 v
-        wu = w[u]
-        for a in range(r):
-            acc = wu[a]
-            for k in range(a):
-                acc -= Lc[a, k] * wu[k]
-            wu[a] = acc / Lc[a, a]
-        for a in range(r - 1, -1, -1):
-            acc = wu[a]
-            for k in range(a + 1, r):
-                acc -= Lc[k, a] * wu[k]
-            wu[a] = acc / Lc[a, a]
+    w = _cho_solve(_cholesky(C)[0], w)
     for a in range(r):
-        wa, we = w[0, a], w[1, a]
+        wa, we = w[a, 0], w[a, 1]
         for i in range(N):
             y[i] -= Zt[a, i] * wa
             ye[i] -= Zt[a, i] * we
@@ -340,17 +343,9 @@ def _dense_solve(Qt, Di, g, e):
     for i in range(N):
         for k in range(i + 1):
             H[i, k] *= sc[i] * sc[k]
-    L, _ = _cholesky(H)
     rhs = np.empty((N, 2))
     rhs[:, 0], rhs[:, 1] = g * sc, e * sc
-    z = _lower_solve(L, rhs)
-    out = np.empty((N, 2))
-    for u in range(2):
-        for i in range(N - 1, -1, -1):
-            acc = z[i, u]
-            for k in range(i + 1, N):
-                acc -= L[k, i] * out[k, u]
-            out[i, u] = acc / L[i, i]
+    out = _cho_solve(_cholesky(H)[0], rhs)
     return out[:, 0] * sc, out[:, 1] * sc
 
 
