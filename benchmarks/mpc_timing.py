@@ -23,8 +23,8 @@ certified solutions, the online problem at times), and their closed-loop cost.
    MPC, replayed through a new controller with each sample started at its deadline
    ``t0 + k Ts``, full solves within their sample against full solves one sample ahead on
    the worker thread (``hybrid_ahead``); the latency per sample (median, p95, p99, max)
-   beside the unpaced run's, and whether the replay's gains are the closed loop's to the
-   last bit.
+   of each of three replays beside the unpaced run's, and whether the replay's gains are
+   the closed loop's to the last bit.
 4. The preview MPC (5.5: the road known over the horizon) against the online MPC on the
    tuned default, closed loop: RMS and per-sample time side by side.
 
@@ -55,6 +55,10 @@ SCENARIO = ROOT / "examples" / "paper_untuned.toml"
 STROKE = ROOT / "examples" / "paper_stroke.toml"
 TUNED = ROOT / "examples" / "paper.toml"
 STATES = [f"plant.x{i}" for i in range(1, 5)]
+#: Paced replays per variant: on a shared 2-core machine one replay's tail moves by several
+#: milliseconds from one run to the next (an ahead variant's p99 from 2.2 to 10.7 ms), so
+#: each is printed.
+PACED_REPLAYS = 3
 MODES = ("clarabel cvxpy", "clarabel fast", "ipm", "ipm gap-stop", "offline", "hybrid")
 
 
@@ -211,7 +215,7 @@ def timing_table(path: Path) -> None:
               + (f"  {sum(v for k, v in paths.items() if k != 'reduced')}"
                  if "hybrid" in name else ""))
     print("target (issue #23): hybrid median <= 0.3 ms, p99 <= 2 ms, body-acceleration RMS "
-          "within 2% of the online MPC's")
+          "within 2% of the online MPC's; with the stroke limit, the online MPC's p99 <= 10 ms")
 
 
 
@@ -237,29 +241,30 @@ def paced_table(path: Path) -> None:
         HybridMPC.solve = solve
     print(f"\npaced replay, {path.relative_to(ROOT)}: latency per sample [ms] with each "
           f"sample at its deadline (Ts = {scn.Ts * 1e3:.0f} ms), unpaced: the closed loop's")
-    print(f"{'variant':<28}{'acc RMS':>9}{'median':>9}{'p95':>9}{'p99':>9}{'max':>9}"
+    print(f"{'variant':<32}{'acc RMS':>9}{'median':>9}{'p95':>9}{'p99':>9}{'max':>9}"
           f"{'unpaced p99':>13}  gains equal")
     online = runs.metrics["dynamic_fault"]
-    print(f"{'dynamic_fault':<28}{online['body_acc_rms']:9.3f}" + " " * 36
+    print(f"{'dynamic_fault':<32}{online['body_acc_rms']:9.3f}" + " " * 36
           + f"{online['solve_time_p99_ms']:13.3f}")
     for v, samples in zip(scn.variants[1:], seen.values()):
-        mpc = build_controller(scn, v).controller.mpc
-        latency, same = [], True
-        start = time.perf_counter() + scn.Ts
-        for k, (x, F) in enumerate(samples):
-            time.sleep(max(0.0, start + k * scn.Ts - time.perf_counter()))
-            t = time.perf_counter()
-            sol = mpc.solve(x)
-            if sol.status != "skipped":
-                latency.append(time.perf_counter() - t)
-            same = same and np.array_equal(sol.F, F)
-        mpc.wait()
-        t = np.array(latency) * 1e3
-        mt = runs.metrics[v.name]
-        print(f"{v.name:<28}{mt['body_acc_rms']:9.3f}"
-              + "".join(f"{q:9.3f}" for q in (np.median(t), *np.percentile(t, [95, 99]),
-                                              t.max()))
-              + f"{mt['solve_time_p99_ms']:13.3f}  {'yes' if same else 'NO'}")
+        for replay in range(PACED_REPLAYS):
+            mpc = build_controller(scn, v).controller.mpc
+            latency, same = [], True
+            start = time.perf_counter() + scn.Ts
+            for k, (x, F) in enumerate(samples):
+                time.sleep(max(0.0, start + k * scn.Ts - time.perf_counter()))
+                t = time.perf_counter()
+                sol = mpc.solve(x)
+                if sol.status != "skipped":
+                    latency.append(time.perf_counter() - t)
+                same = same and np.array_equal(sol.F, F)
+            mpc.wait()
+            t = np.array(latency) * 1e3
+            mt = runs.metrics[v.name]
+            print(f"{v.name + f' ({replay + 1})':<32}{mt['body_acc_rms']:9.3f}"
+                  + "".join(f"{q:9.3f}" for q in (np.median(t), *np.percentile(t, [95, 99]),
+                                                  t.max()))
+                  + f"{mt['solve_time_p99_ms']:13.3f}  {'yes' if same else 'NO'}")
     print("target (issue #23): hybrid median <= 0.3 ms, p99 <= 2 ms, body-acceleration RMS "
           "within 2% of the online MPC's")
 

@@ -195,7 +195,10 @@ class HybridMPC:
         #: The last reduced answer's ``t`` and ``|x|^2``: the next warm start's ``t``, scaled
         #: by ``|x|^-2`` (the problem is homogeneous of degree two in ``x``).
         self.t, self.t_norm = 0.0, 1.0
-        self._reduce(states[0], np.zeros(0))  # compiled now (or loaded), not in a sample
+        # compiled now (or loaded), not in a sample: the reduced solve and the per-sample
+        # checks (which its answer at the outermost design state may not reach)
+        self._reduce(states[0], np.zeros(0))
+        self._certified(states[0], np.eye(self.library.count)[0])
         self.F = np.zeros((p.nu, p.nx))
         self.gamma, self.full_cost = float("nan"), float("inf")
         self.counts = dict.fromkeys(STATUS_CODES, 0)
@@ -347,7 +350,8 @@ class HybridMPC:
             State (normalized).
         """
         t0 = time.perf_counter()
-        x = np.asarray(x, float).reshape(self.nx)
+        # contiguous: a strided state would compile another specialization in the sample
+        x = np.ascontiguousarray(x, dtype=float).reshape(self.nx)
         status, certified, excess, path, iters, solver_time = "skipped", False, 0.0, "", 0, 0.0
         self.wait()
         self.sample += 1

@@ -283,3 +283,20 @@ def test_the_controller_block_waits_for_the_worker_when_the_run_ends():
     block.terminate()
     assert h._pending is None and h.triggers["period"] == 1
     block.terminate()  # safe twice
+
+
+def test_no_sample_compiles_anything(hybrid):
+    """The compiled reduced solve and per-sample checks are compiled (or loaded) when the
+    hybrid MPC is built, for the types every sample passes: a strided state (a column of a
+    Fortran-ordered array, a row of a trace) is made contiguous first. Before, such a state
+    compiled another specialization of both inside a sample (14.6 s with a cold cache)."""
+    from orftpc_cosim.control import reduced
+
+    before = (len(reduced.reduced_solve.signatures), len(reduced.combination.signatures))
+    assert before[0] >= 1 and before[1] >= 1
+    states = np.asfortranarray(np.array([0.3 * X1, -0.2 * X1, 0.1 * X1]))
+    assert not states[0].flags.c_contiguous
+    for x in states:
+        hybrid.solve(x)
+    after = (len(reduced.reduced_solve.signatures), len(reduced.combination.signatures))
+    assert after == before
