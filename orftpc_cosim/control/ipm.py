@@ -49,7 +49,10 @@ cone program solvers", 2010, sections 3-5; Todd, Toh, Tutuncu 1998):
 
 Warm start: the previous solve's solution, ``s`` and ``z`` shifted into the interior by
 ``shift * e`` (the MPC's data change only through the state between samples, so the point
-is nearly feasible and nearly optimal). Cold start: section 5.3's least-squares point.
+is nearly feasible and nearly optimal); with ``warm_gap``, instead of the solution the last
+iterate before it whose gap was ``warm_gap`` times the central point's (the MPC's: a point
+with room for the next state's data, :data:`WARM_GAP`). Cold start: section 5.3's
+least-squares point.
 
 Stopping: the primal residual below ``feas_tol`` (relative to ``max(1, |h|)``), the dual one
 below ``dual_tol`` (relative to ``max(1, |c|)``) and the duality gap ``s^T z`` below
@@ -1088,9 +1091,10 @@ class InteriorPoint:
         Interior shift of a warm start.
     warm_gap : float
         Where ``> 0``, a warm start is not the last solution but the last iterate of its
-        solve whose gap was at least this many times the final one (further inside the
-        cone, nearer the central path than the solution with its shift: it has room for the
-        next problem's data), else the solution.
+        solve whose gap was at least this many times the central point's at the stopping
+        gap (``max(gap_abs, gap_rel |c^T x|)``; the solve's own start where none was),
+        further inside the cone: it has room for the next problem's data. ``0``: the
+        solution.
     min_step : float
         A shorter step ends the solve as ``"stall"``.
     max_cond : float
