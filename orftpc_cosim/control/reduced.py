@@ -429,8 +429,9 @@ def _scaled(d, x, c, M, U, W, soft, warm, t):
     for a warm start the least of it and ``1.05 q`` (the previous point rescaled to the new
     state, just inside its state LMI, where the optimum's lies), or at ``t > 0`` (its first
     centring's ``t`` known) the minimizer of ``t f + phi`` along the ray (:func:`_ray`: the
-    start nearest that centre in its direction), at least ``(1 +`` :data:`RAY_FLOOR` ``) q`` where
-    that is below ``1 / h``; and ``q h`` (``>= 1``: no ``alpha``)."""
+    start nearest that centre in its direction), but at least ``(1 +`` :data:`RAY_FLOOR`
+    ``) q`` or the geometric mean where that is less; and ``q h`` (``>= 1``: no
+    ``alpha``)."""
     q, h = _containment(d, M, x), _bound_rows(d, U, W, soft)
     qm, hm = q.max(), (h.max() if h.size else 0.0)
     if not qm * hm < 1.0:

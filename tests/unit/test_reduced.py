@@ -116,7 +116,7 @@ def check_newton(lam, sig, c, M, U, W, x, rho, t, soft):
     Ut, Wt = np.ascontiguousarray(U.T), np.ascontiguousarray(W.T)
     g, H, e = dense_newton(lam, sig, c, M, U, W, x, rho, t, soft)
     step, dec, slope = _newton(lam, sig, c, _packed(M), Ut, Wt, np.outer(x, x), rho, t, soft)
-    np.testing.assert_allclose(step, -np.linalg.solve(H, g), rtol=1e-7, atol=1e-12 * np.abs(
+    np.testing.assert_allclose(step, -np.linalg.solve(H, g), rtol=1e-8, atol=1e-12 * np.abs(
         step).max())
     assert dec == pytest.approx(g @ np.linalg.solve(H, g), rel=1e-8)
     assert slope == pytest.approx(-e @ np.linalg.solve(H, e), rel=1e-8)
