@@ -21,7 +21,7 @@ certified solutions, the online problem at times), and their closed-loop cost.
    p99, max).
 3. Paces the hybrid MPC as a real-time target would: the states a closed-loop run gave its
    MPC, replayed through a new controller with each sample started at its deadline
-   ``t0 + k Ts``, full solves within their sample against full solves one sample ahead on
+   ``t0 + k Ts``, full solves within their sample against full solves two samples ahead on
    the worker thread (``hybrid_ahead``); the latency per sample (median, p95, p99, max)
    of each of three replays beside the unpaced run's, and whether the replay's gains are
    the closed loop's to the last bit.

@@ -34,21 +34,28 @@ the reduced solution relaxes an output limit (soft outputs: the full problem's l
 penalized relaxation is worth its time). Its gain is then the full solve's, and the next
 reduced solve starts from it alone.
 
-Ahead (``ahead=True``): the full solves leave the sample. After each sample's gain, a worker
-thread looks one sample ahead, at the state extrapolated from the last two,
-``x_{k+1} ~ 2 x_k - x_{k-1}``: it solves the reduced problem there, decides as above whether
-a full solve is due, and runs it, its solution joining the library. The next sample waits
-for the worker before its own reduced solve, whose gain it takes (in full only where the
-reduced problem has no point). The worker runs while the plant moves between samples; what
-it computes depends on the states alone, never on when it ran, so a run ahead is the same
-to the last bit whether the worker kept pace or the sample waited for it (tested).
+Ahead (``ahead=True``): the full solves leave the sample. After sample ``k``'s gain, a
+worker thread plans for sample ``k + 2`` (:data:`LEAD`), at the state extrapolated from the
+last three by a parabola (:func:`extrapolated`): on its own copy of the library, as it will
+stand at that sample, it solves the reduced problem there, decides as above whether a full
+solve is due, runs it, and centres the reduced problem there again with the new entry.
+Sample ``k + 2`` then waits for that plan (not for the one in progress for ``k + 3``),
+adopts its entry and its centred combination as its warm start, and takes its gain from
+its own reduced solve (in full only where that has no point: it waits for the worker, and
+that solution gives the gain without joining the library). So a full solve has two sample
+periods, less the samples' own time, on a second core. What the worker computes depends on
+the states alone, never on when it ran (it reads the samples' data as it was when its job
+was handed over), so a run ahead is the same to the last bit whether the worker kept pace
+or the sample waited for it (tested).
 """
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
+from typing import NamedTuple
 
 import numpy as np
 
@@ -61,6 +68,29 @@ from orftpc_cosim.errors import InfeasibleLMIError, SettingError
 #: percentile 40 on the tuned paper scenario; one that runs out has none, and the full
 #: problem is solved instead).
 MAX_STEPS = 300
+#: Ahead, the samples from a state to the sample its plan is for (module docstring): the
+#: worker's time for a full solve is this many sample periods, less the samples' own time.
+LEAD = 2
+
+
+def extrapolated(states: Sequence[np.ndarray], lead: int) -> np.ndarray:
+    r"""The state ``lead`` samples after ``states[0]``, extrapolated from the last three
+    states (the last first) by the parabola through them (a second-order hold; fewer states,
+    the line through two or the state itself): Lagrange's weights at ``k + L``,
+
+    .. math:: x_{k+L} \approx \tfrac{(L+1)(L+2)}{2} x_k - L(L+2)\, x_{k-1}
+              + \tfrac{L(L+1)}{2} x_{k-2}.
+
+    On the tuned paper scenario two samples ahead, the parabola keeps the body-acceleration
+    RMS within 1.5% of the online MPC's where the line gives +2.6% (the line one sample
+    ahead: +1.8%).
+    """
+    if len(states) >= 3:
+        a, b, c = (lead + 1) * (lead + 2) / 2, -lead * (lead + 2), lead * (lead + 1) / 2
+        return a * states[0] + b * states[1] + c * states[2]
+    if len(states) == 2:
+        return states[0] + lead * (states[0] - states[1])
+    return states[0]
 
 
 class Library:
@@ -98,17 +128,35 @@ class Library:
             The time stamp of its use (the sample).
         """
         i = self.count if self.count < self.size else int(np.argmin(self.used))
-        self.count = min(self.count + 1, self.size)
         s2 = s * s
-        self.gamma[i] = c.gamma * s2
-        self.M[i] = np.array(c.M) * s2
-        self.X[i] = c.X * s2
-        self.Y[i] = c.Y * s2
-        self.U[i] = np.diag(np.atleast_2d(c.Z))
-        if self.W.shape[1]:
-            self.W[i] = np.diag(c.Zo) * s2
-        self.used[i] = now
+        self.put(i, (c.gamma * s2, np.array(c.M) * s2, c.X * s2, c.Y * s2,
+                     np.diag(np.atleast_2d(c.Z)),
+                     np.diag(c.Zo) * s2 if self.W.shape[1] else np.zeros(0)), now)
         return i
+
+    def put(self, i: int, entry: tuple, now: float) -> None:
+        """Write ``entry`` (as :meth:`entry` gives it) at index ``i``, used at ``now``."""
+        self.gamma[i], self.M[i], self.X[i], self.Y[i], self.U[i], self.W[i] = entry
+        self.used[i] = now
+        self.count = max(self.count, i + 1)
+
+    def entry(self, i: int) -> tuple:
+        """Entry ``i``, copied: ``(gamma, M, X, Y, U, W)``."""
+        return tuple(np.copy(a[i]) for a in (self.gamma, self.M, self.X, self.Y, self.U,
+                                              self.W))
+
+
+class Plan(NamedTuple):
+    """What the worker decided for a sample ahead (module docstring): why a full solve ran
+    (``""``: none), the index its entry took (``-1``: none joined) and the entry, and the
+    reduced problem's centred combination there with its ``t`` and ``|x|^2``."""
+
+    due: str
+    index: int
+    entry: tuple
+    lam: np.ndarray
+    t: float
+    t_norm: float
 
 
 class HybridMPC:
@@ -139,8 +187,8 @@ class HybridMPC:
         divided); ``0``, or another solver: within the sample that asks. A sample without
         a reduced point always solves in full at once.
     ahead : bool
-        Decide and run the full solves one sample ahead on a worker thread, at the
-        extrapolated next state (module docstring); not with ``iterations``.
+        Decide and run the full solves :data:`LEAD` samples ahead on a worker thread, at
+        the extrapolated state (module docstring); not with ``iterations``.
 
     Raises
     ------
@@ -205,25 +253,49 @@ class HybridMPC:
         self.paths = {"reduced": 0, **full.paths}
         self.clipped, self.sample, self.last_full = 0, 0, -self.period
         #: Why each full solve ran (or, in parts, started): its period, no certified reduced
-        #: point, the ratio, a relaxed output limit.
+        #: point, the ratio, a relaxed output limit (ahead: counted at the sample it ran
+        #: for).
         self.triggers = {"period": 0, "infeasible": 0, "ratio": 0, "relaxed": 0}
-        self.ahead = bool(ahead)
-        #: The worker looking ahead (started at the first sample), its job in progress and
-        #: the last sample's state.
+        self.ahead = False
+        #: The worker looking ahead (started at the first sample); the plans for the
+        #: samples ahead, in order, as ``(sample, Future or Plan or None)``; the last
+        #: samples' states, the last first (three at most).
         self._worker: ThreadPoolExecutor | None = None
-        self._pending: Future | None = None
-        self._previous: np.ndarray | None = None
+        self._plans: list[tuple[int, Future | Plan | None]] = []
+        self._previous: list[np.ndarray] = []
+        #: Ahead: the worker's own copy (its library as it will stand at the sample it
+        #: plans for, its warm starts, its last full solve), sharing the full MPC.
+        self._shadow: HybridMPC | None = None
+        if ahead:
+            shadow = copy.copy(self)
+            shadow.library = copy.deepcopy(self.library)
+            shadow.triggers, shadow._plans = dict(self.triggers), []
+            self._shadow, self.ahead = shadow, True
 
     def __getstate__(self) -> dict:
-        """A copy without the worker thread (a copy starts its own), after its job."""
+        """A copy without the worker thread (a copy starts its own), after its jobs."""
         self.wait()
-        return {**self.__dict__, "_worker": None, "_pending": None}
+        return {**self.__dict__, "_worker": None}
 
     def wait(self) -> None:
-        """Wait for the job of the worker looking ahead, if any (its error raised here)."""
-        if self._pending is not None:
-            pending, self._pending = self._pending, None
-            pending.result()
+        """Wait for the worker's jobs, if any (an error raised here); their plans are kept
+        for the samples they are for."""
+        self._plans = [(k, plan.result() if isinstance(plan, Future) else plan)
+                       for k, plan in self._plans]
+
+    def _adopt_plans(self) -> None:
+        """Wait for the plans up to this sample and adopt them in order: the trigger counted,
+        the entry put where the worker put it, its combination the next warm start."""
+        while self._plans and self._plans[0][0] <= self.sample:
+            _, plan = self._plans.pop(0)
+            if isinstance(plan, Future):
+                plan = plan.result()
+            if plan is None:
+                continue
+            self.triggers[plan.due] += 1
+            if plan.index >= 0:
+                self.library.put(plan.index, plan.entry, self.sample)
+                self.lam, self.t, self.t_norm = plan.lam, plan.t, plan.t_norm
 
     def _due(self, got: tuple | None, sample: int) -> str:
         """Why a full solve is due at ``sample`` where the reduced solve gave ``got`` (as
@@ -233,17 +305,30 @@ class HybridMPC:
                 else "ratio" if got[3] > self.ratio * self.full_cost
                 else "relaxed" if got[2] > 0 else "")
 
-    def _look_ahead(self, x: np.ndarray) -> None:
-        """The worker's job at the extrapolated next state ``x``: its reduced solve, and the
-        full solve where one is due (as :meth:`_full`, for the next sample)."""
+    def _plan(self, x: np.ndarray, sample: int, used: np.ndarray) -> Plan | None:
+        """The worker's job for ``sample`` at its extrapolated state ``x`` (module
+        docstring), on :attr:`_shadow`, with the library's use stamps ``used`` as they were
+        when the job was handed over: the reduced solve, the full solve where one is due
+        (as :meth:`_full`) and the reduced solve again with its entry; ``None`` where
+        ``x`` is below the MPC's least norm or no full solve is due."""
+        sh = self._shadow
+        np.maximum(sh.library.used, used, out=sh.library.used)
         if np.linalg.norm(x) < self.min_norm:
-            return
-        k = self.library.count
-        _, got, _ = self._reduce(x, self.lam if self.lam.shape[0] == k else np.zeros(0))
-        due = self._due(got, self.sample + 1)
-        if due:
-            self.triggers[due] += 1
-            self._full(x, self.sample + 1)
+            return None
+        k = sh.library.count
+        lam, got, _ = sh._reduce(x, sh.lam if sh.lam.shape[0] == k else np.zeros(0))
+        if got is not None:
+            sh.lam = lam
+        due = sh._due(got, sample)
+        if not due:
+            return None
+        _, new, i = sh._full(x, sample)
+        if new is None:
+            return Plan(due, -1, (), sh.lam, sh.t, sh.t_norm)
+        lam, got, _ = sh._reduce(x, sh.lam)
+        if got is not None:
+            sh.lam = lam
+        return Plan(due, i, sh.library.entry(i), sh.lam, sh.t, sh.t_norm)
 
     def _certified(self, x: np.ndarray, lam: np.ndarray) -> tuple | None:
         """Where the per-sample checks of ``lam`` hold
@@ -278,10 +363,12 @@ class HybridMPC:
         the library and the next reduced solve starts from it, blended with a tenth of the
         last combination (alone, every other weight at the start's floor, that start lies
         far from the central path: 119 Newton steps at the 90th percentile against 45; the
-        answer is the same, :func:`~orftpc_cosim.control.reduced.reduced_solve`)."""
+        answer is the same, :func:`~orftpc_cosim.control.reduced.reduced_solve`). The
+        solution, its gain as :meth:`_certified` (or ``None``) and its entry's index (or
+        ``-1``)."""
         sol = self.full.solve(x)
         self.last_full = sample
-        got = None
+        got, i = None, -1
         if sol.certified:
             k, before = self.library.count, self.lam
             i = self._adopt(*self.full.candidate, sample)
@@ -290,8 +377,12 @@ class HybridMPC:
                 rest = self._carried(before, k, i)
                 if rest.sum() > 0:
                     self.lam = 0.9 * self.lam + 0.1 * rest / rest.sum()
-            got = (np.linalg.solve(np.diag(self.umax), sol.F), sol.gamma, sol.slack)
-        return sol, got
+            got = self._gain(sol)
+        return sol, got, i
+
+    def _gain(self, sol: MPCSolution) -> tuple:
+        """A certified full solution's normalized gain, cost bound and output excess."""
+        return np.linalg.solve(np.diag(self.umax), sol.F), sol.gamma, sol.slack
 
     def _carried(self, lam: np.ndarray, k: int, i: int) -> np.ndarray:
         """``lam`` (over the ``k`` entries before an addition) on the library after it, the
@@ -353,8 +444,8 @@ class HybridMPC:
         # contiguous: a strided state would compile another specialization in the sample
         x = np.ascontiguousarray(x, dtype=float).reshape(self.nx)
         status, certified, excess, path, iters, solver_time = "skipped", False, 0.0, "", 0, 0.0
-        self.wait()
         self.sample += 1
+        self._adopt_plans()
         if np.linalg.norm(x) >= self.min_norm:
             lib, k = self.library, self.library.count
             lam, got, iters = self._reduce(x, self.lam if self.lam.shape[0] == k
@@ -372,8 +463,17 @@ class HybridMPC:
                 self.triggers[due] += 1
                 if sliced:
                     self._begin(x)
+                elif self.ahead:  # the worker's full MPC free; this gain only, no entry
+                    self.wait()
+                    sol = self.full.solve(x)
+                    new = self._gain(sol) if sol.certified else None
+                    iters, solver_time = iters + sol.iterations, sol.solver_time
+                    if new is not None:
+                        got, status, path, excess = new, sol.status, sol.path, sol.slack
+                    else:
+                        status = sol.status
                 else:
-                    sol, new = self._full(x, self.sample)
+                    sol, new, _ = self._full(x, self.sample)
                     iters, solver_time = iters + sol.iterations, sol.solver_time
                     if new is not None:
                         got, status, path, excess = new, sol.status, sol.path, sol.slack
@@ -394,11 +494,12 @@ class HybridMPC:
         clipped = bool(np.any(u != raw))
         self.clipped += clipped
         if self.ahead:
-            ahead = x if self._previous is None else 2.0 * x - self._previous
-            self._previous = x
+            self._previous = [x, *self._previous[:2]]
+            ahead = extrapolated(self._previous, LEAD)
             if self._worker is None:
                 self._worker = ThreadPoolExecutor(1, thread_name_prefix="hybrid-ahead")
-            self._pending = self._worker.submit(self._look_ahead, ahead)
+            self._plans.append((self.sample + LEAD, self._worker.submit(
+                self._plan, ahead, self.sample + LEAD, self.library.used.copy())))
         return MPCSolution(u=u, F=self.F.copy(), gamma=self.gamma, status=status,
                            solve_time=time.perf_counter() - t0, solver_time=solver_time,
                            iterations=iters, certified=certified, slack=excess, path=path,

@@ -95,8 +95,8 @@ class ORFTPCSettings:
     """Interior-point steps per sample of a full solve in progress, beside the reduced solve
     (``solver = "ipm"``); 0: each full solve within the sample that asks for it."""
     hybrid_ahead: bool = False
-    """The hybrid MPC decides and runs its full solves one sample ahead, on a worker thread
-    between samples, at the state extrapolated from the last two (method.md 5.4): each
+    """The hybrid MPC decides and runs its full solves two samples ahead, on a worker thread
+    between samples, at the state extrapolated from the last three (method.md 5.4): each
     sample's gain the reduced problem's; the same run, to the bit, however fast the worker."""
     preview_horizon: int = 20
     """Samples of road preview in the prediction of ``mpc = "preview"`` (method.md 5.5)."""

@@ -182,7 +182,7 @@ def test_the_hybrid_mpc_is_within_two_percent_of_the_online_mpc(paper_run):
 def test_the_hybrid_mpc_ahead_gives_every_gain_by_the_reduced_problem(paper_run):
     """Issue #23, ``hybrid_ahead``: the full solves leave the samples (each sample's gain the
     reduced problem's) at a body-acceleration RMS within the issue's 2% of the online MPC's
-    (+1.9% measured on the tuned scenario)."""
+    (+1.5% measured on the tuned scenario)."""
     m = paper_run[1]
     ahead, online = m["dynamic_fault_hybrid_ahead"], m["dynamic_fault"]
     assert ahead["body_acc_rms"] == pytest.approx(online["body_acc_rms"], rel=0.02)

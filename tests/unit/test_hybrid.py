@@ -1,10 +1,12 @@
 """The hybrid MPC (orftpc_cosim.control.hybrid): its gains against the full problem's
 certificate, the full online MPC, its library and its settings."""
 
+from concurrent.futures import Future
+
 import numpy as np
 import pytest
 
-from orftpc_cosim.control.hybrid import HybridMPC, Library
+from orftpc_cosim.control.hybrid import LEAD, HybridMPC, Library, extrapolated
 from orftpc_cosim.control.lmi import certificate_margin, certified_bounds
 from orftpc_cosim.control.offline import geometric_states
 from orftpc_cosim.control.online import RobustMPC
@@ -220,26 +222,44 @@ def test_ahead_the_run_is_the_same_to_the_bit_whether_the_worker_kept_pace(soft)
     assert sum(runs[0][3].values()) >= 3  # full solves did run ahead
 
 
-def test_ahead_a_full_solve_runs_at_the_extrapolated_next_state():
-    """On states along a line the extrapolation is exact: each entry the worker adds is the
-    full online MPC's solution at the next sample's state, and the next sample's reduced
-    cost bound is then at most that solution's (it is one of the combinations)."""
+def test_ahead_a_full_solve_runs_at_the_extrapolated_state_it_is_planned_for():
+    """On states along a line the extrapolation is exact: the entry a sample adopts is the
+    full online MPC's solution at that sample's state, planned :data:`LEAD` samples before,
+    and the sample's reduced cost bound is then at most that solution's (it is one of the
+    combinations)."""
     h = HybridMPC(full_mpc(False), geometric_states(X1, 10, 0.7), size=48, ratio=1.0,
                   ahead=True)
     ref = full_mpc(False)
-    xs, checked = linear_states(), 0
-    for k, x in enumerate(xs[:-1]):
+    checked = 0
+    for k, x in enumerate(linear_states()):
         count = h.library.count
-        h.solve(x)
-        h.wait()
-        if k and h.library.count > count:  # from the second sample: two states to go by
-            want = ref.solve(xs[k + 1])
+        sol = h.solve(x)
+        # planned at sample k - LEAD, from the second sample on: two states to go by
+        if k > LEAD and h.library.count > count:
+            want = ref.solve(x)
             assert h.library.gamma[h.library.count - 1] == pytest.approx(want.gamma, rel=1e-6)
-            assert h.solve(xs[k + 1]).gamma <= want.gamma * (1 + 1e-6)
-            h.wait()
+            assert sol.gamma <= want.gamma * (1 + 1e-6)
             checked += 1
-            break
-    assert checked == 1
+    h.wait()
+    assert checked >= 2
+
+
+def test_the_extrapolation_is_exact_on_a_parabola_and_falls_back_to_a_line():
+    """:func:`extrapolated`: from three states on a parabola ``a + b j + c j^2`` it gives the
+    parabola's state ``L`` samples on, for every lead; from two, the line's; from one, the
+    state itself."""
+    a, b, c = np.array([0.1, -0.2, 0.3, 0.05]), np.array([0.01, 0.02, -0.03, 0.0]), \
+        np.array([-0.004, 0.001, 0.002, 0.003])
+
+    def at(j):
+        return a + b * j + c * j * j
+
+    for lead in (1, 2, 3):
+        got = extrapolated([at(5.0), at(4.0), at(3.0)], lead)
+        np.testing.assert_allclose(got, at(5.0 + lead), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(extrapolated([a + 5 * b, a + 4 * b], lead),
+                                   a + (5 + lead) * b, rtol=0, atol=1e-15)
+    assert np.array_equal(extrapolated([a], 2), a)
 
 
 def test_ahead_a_copy_waits_for_the_worker_and_goes_on_alike():
@@ -252,7 +272,7 @@ def test_ahead_a_copy_waits_for_the_worker_and_goes_on_alike():
     for x in xs[:10]:
         h.solve(x)
     twin = copy.deepcopy(h)
-    assert twin._pending is None and twin._worker is None
+    assert twin._worker is None and not any(isinstance(p, Future) for _, p in twin._plans)
     for x in xs[10:]:
         assert np.array_equal(h.solve(x).F, twin.solve(x).F)
 
@@ -279,9 +299,10 @@ def test_the_controller_block_waits_for_the_worker_when_the_run_ends():
     block = ORFTPCController("controller", ORFTPC(model(), None, h, ORFTPCSettings()))
     block.set_inputs({f"x[{i + 1}]": float(v) for i, v in enumerate(0.5 * X1 *
                                                                     QUARTER_CAR_SX)})
-    assert h._pending is not None  # period 1: a full solve is running ahead
+    # period 1: a full solve is running ahead, for the sample after next
+    assert [(k, isinstance(p, Future)) for k, p in h._plans] == [(1 + LEAD, True)]
     block.terminate()
-    assert h._pending is None and h.triggers["period"] == 1
+    assert [(k, p.due) for k, p in h._plans] == [(1 + LEAD, "period")]
     block.terminate()  # safe twice
 
 
