@@ -12,8 +12,10 @@ optimum. Printed:
   (the interior-point method): the relaxation falls towards the least one as ``gamma`` grows;
 - along the closed loop of the scenario's online dynamic-fault variant: at every sample whose
   limit the MPC certified without relaxing it, the multiplier of the hard program's output
-  bound (Clarabel's dual, through cvxpy), its median and largest value, against the default
-  ``slack_weight``.
+  bound (``RobustMPC.output_multipliers``: the dual at the interior-point method's central
+  point, solved cold, a function of the state alone; Clarabel's status at these often
+  near-degenerate states moved with 1e-9 in the states, and with it which samples it
+  counted), its median and largest value, against the default ``slack_weight``.
 
 Run: ``python examples/soft_penalty.py examples/paper_stroke.toml``.
 """
@@ -74,20 +76,6 @@ def least_relaxation(mpc: RobustMPC, xn: np.ndarray) -> float:
     return relaxation(mpc, bound[0], float(prog.sigma.value[0]), s)
 
 
-def multiplier(hard: RobustMPC, xn: np.ndarray) -> float | None:
-    """The multiplier of the hard program's output bound at ``xn`` (``None``: not solved)."""
-    prog, s = hard.program, float(np.linalg.norm(xn))
-    prog.set_values(xn / s, s, hard.p.strict, output_bounds(hard.p, s, hard.p.strict))
-    try:
-        prog.problem.solve(solver=cp.CLARABEL)
-    except cp.SolverError:
-        return None
-    if prog.problem.status != cp.OPTIMAL:
-        return None
-    bound = prog.problem.constraints[1]  # gamma >= 0, then diag(Z_o) <= zbound (one input)
-    return float(np.max(bound.dual_value))
-
-
 def main(path: str) -> None:
     warnings.simplefilter("ignore")  # Clarabel's inaccurate ends are counted, not printed
     scn = load_scenario(path)
@@ -106,17 +94,17 @@ def main(path: str) -> None:
         sol = with_arguments(mpc, slack_weight=rho, solver="ipm").solve(xn)
         state = "" if sol.certified else f" ({sol.status})"
         print(f"  {rho:12.0e}{1e3 * sol.slack:11.1f} mm{sol.gamma:11.3g}{state}")
-    hard = with_arguments(mpc, soft=False)
+    hard = with_arguments(mpc, soft=False, solver="ipm")
     with tempfile.TemporaryDirectory() as tmp, contextlib.redirect_stdout(io.StringIO()):
         cli(["run", path, "--out", tmp, "--quiet", "--no-figures", "--variant", online.name])
         tr = pd.read_csv(Path(tmp) / "variants" / online.name / "trace.csv")
     xhat = tr[[f"controller.xhat[{i}]" for i in range(1, 5)]].to_numpy()
     kept = (tr["controller.output_slack"].to_numpy() == 0) & \
         (tr["controller.mpc_status"].to_numpy() == STATUS_CODES["optimal"])
-    lam = [multiplier(hard, np.linalg.solve(Sx, x)) for x in xhat[kept]]
-    got = np.array([v for v in lam if v is not None])
+    lam = [hard.output_multipliers(np.linalg.solve(Sx, x)) for x in xhat[kept]]
+    got = np.array([v.max() for v in lam if v is not None])
     print(f"closed loop of {online.name}: {kept.sum()} samples with the limit certified "
-          f"unrelaxed, {len(got)} solved hard by Clarabel; multiplier median {np.median(got):.3g}, "
+          f"unrelaxed, {len(got)} solved hard; multiplier median {np.median(got):.3g}, "
           f"largest {got.max():.3g}")
 
 

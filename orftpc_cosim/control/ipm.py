@@ -1032,6 +1032,9 @@ class IPMResult:
     x : ndarray
         Primal solution (not solved: the last iterate at the step limit, the best where a
         step failed).
+    z : ndarray
+        Dual solution, the same point's: one multiplier per row of ``G`` (the orthant's,
+        then each PSD block's scaled vector), of ``G x + s = h``.
     status : str
         ``"solved"``, ``"infeasible"`` or ``"stall"`` (:data:`IPM_STATUSES`).
     iterations : int
@@ -1043,6 +1046,7 @@ class IPMResult:
     """
 
     x: np.ndarray
+    z: np.ndarray
     status: str
     iterations: int
     gap: float
@@ -1204,7 +1208,8 @@ class InteriorPoint:
             try:
                 x, s, z = cold_start(self.c, G, h, nl, bn)
             except np.linalg.LinAlgError:  # a rank-deficient G
-                return IPMResult(np.zeros_like(self.c), "stall", 0, np.inf, np.inf)
+                return IPMResult(np.zeros_like(self.c), np.zeros(self.m), "stall", 0, np.inf,
+                                 np.inf)
         return IPMRun(G, h, *self._sparsity(G), x.copy(), s, z, x.copy(), s.copy(), z.copy())
 
     def advance(self, run: IPMRun, iterations: int) -> IPMResult | None:
@@ -1233,7 +1238,7 @@ class InteriorPoint:
         status = "stall" if code == 3 else IPM_STATUSES[code]
         start = (run.mx, run.ms, run.mz) if self.warm_gap > 0.0 else (x, s, z)
         self.warm = start if status == "solved" else None
-        return IPMResult(x, status, run.iterations, float(gap), float(res))
+        return IPMResult(x, z, status, run.iterations, float(gap), float(res))
 
 
 @dataclass

@@ -285,6 +285,39 @@ class RobustMPC:
         sc = float(np.linalg.norm(x))
         return np.r_[x / sc, sc, 1.0 / sc, output_bounds(self.p, sc, self.strict)]
 
+    def output_multipliers(self, x: np.ndarray) -> np.ndarray | None:
+        r"""The multipliers of the hard output bounds ``diag(Z_o) <= zbound`` at state ``x``
+        (method.md 7.4: one soft solve is the hard optimum where ``slack_weight`` exceeds
+        them): the duals of their rows at the interior-point method's central point, solved
+        cold, so a function of ``x`` alone (where a bound binds, its multiplier to the
+        solver's gap; where it does not, ``mu / slack``, near zero); ``None`` where the hard
+        problem has no solution. The MPC's warm start is left as it was.
+
+        Parameters
+        ----------
+        x : ndarray
+            State (normalized), ``|x| > 0``.
+
+        Raises
+        ------
+        SettingError
+            For an MPC without hard output bounds or without the compiled ``solver="ipm"``.
+        """
+        a = self._arguments
+        if not self.p.nz or a["soft"] or not self.fast or self.solver != "ipm":
+            raise SettingError("output multipliers need hard output bounds and the compiled "
+                               f"ipm; got outputs {self.p.nz}, soft = {a['soft']!r}, fast = "
+                               f"{self.fast!r}, solver = {self.solver!r}")
+        ipm = self.solvers["ipm"]
+        warm = ipm.ipm.warm
+        r = ipm.ipm.solve(*ipm.data(self.parameters(np.asarray(x, float))), warm=False)
+        ipm.ipm.warm = warm
+        if r.status != "solved":
+            return None
+        # the orthant's rows: gamma >= 0, the input bounds (nu > 1), the output bounds
+        first = 1 + (self.p.nu if self.p.nu > 1 else 0)
+        return r.z[first:first + self.p.nz].copy()
+
     def certified_gain(self, c: Candidate, d: np.ndarray, sc: float) -> np.ndarray | None:
         """``Y X^-1`` of a candidate where it passes the certificate check, else ``None``.
 

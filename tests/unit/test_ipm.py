@@ -77,6 +77,11 @@ def test_random_sdps_match_clarabel(seed, center):
             S[i, j] = S[j, i] = v if i == j else v / np.sqrt(2.0)
         assert np.linalg.eigvalsh(S)[0] >= -1e-7
         k += m
+    # the dual point of the same iterate: G^T z + c = 0, z >= 0 on the orthant, s^T z ~ gap
+    scale = 1.0 + np.abs(c).max()
+    np.testing.assert_allclose(G.T @ r.z + c, 0.0, atol=1e-6 * scale)
+    assert r.z[:nl].min() >= 0.0
+    assert s @ r.z == pytest.approx(r.gap, rel=0.1, abs=1e-8)  # s: h - G x, not its slack
 
 
 def test_a_warm_start_from_a_nearby_problem_takes_fewer_iterations():

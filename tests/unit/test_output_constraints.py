@@ -7,7 +7,7 @@ import pytest
 
 from orftpc_cosim.control.offline import OfflineRobustMPC, geometric_states
 from orftpc_cosim.control.online import RobustMPC
-from orftpc_cosim.errors import InfeasibleLMIError
+from orftpc_cosim.errors import InfeasibleLMIError, SettingError
 from orftpc_cosim.model.lpv import QUARTER_CAR_SX, quarter_car_lpv
 from orftpc_cosim.model.quarter_car import QuarterCarParameters
 
@@ -123,6 +123,30 @@ def test_one_soft_solve_is_the_hard_optimum_where_the_penalty_exceeds_the_multip
     np.testing.assert_allclose(sol.F, hard.F, rtol=1e-3, atol=1e-6)
     below = mpc(0.025, lyapunov, soft=True, solver="ipm", slack_weight=lam / 10).solve(x)
     assert below.certified and below.slack > 1e-3 and below.gamma < sol.gamma
+
+
+@pytest.mark.parametrize("lyapunov", ["common", "parameter-dependent"])
+def test_the_output_multiplier_is_clarabels_dual_and_a_function_of_the_state(lyapunov):
+    """``RobustMPC.output_multipliers``: where the bound binds, the ipm's dual of its row is
+    Clarabel's dual of ``diag(Z_o) <= zbound`` (cvxpy) to the ipm's gap; it does not move
+    when the state moves by 1e-12 (the central point, solved cold), nor with the MPC's warm
+    start, which it leaves as it was; where the bound does not bind it is negligible against
+    the penalty; a soft MPC has none to give."""
+    x = np.array([-0.01, 0.4, -0.015, 0.15]) / SX
+    lam, _ = _hard_multiplier(x, 0.025, lyapunov)
+    m = mpc(0.025, lyapunov, solver="ipm")
+    got = m.output_multipliers(x)
+    assert got.shape == (1,) and got[0] == pytest.approx(lam, rel=1e-2)
+    m.solve(0.5 * x)  # a warm start elsewhere
+    warm = m.solvers["ipm"].ipm.warm
+    again = m.output_multipliers(x * (1 + 1e-12))
+    assert m.solvers["ipm"].ipm.warm is warm
+    assert again[0] == pytest.approx(got[0], rel=1e-6)
+    small = np.array([-0.001, 0.04, -0.0015, 0.015]) / SX  # far inside the limit
+    assert m.solve(small).certified
+    assert 0.0 < m.output_multipliers(small)[0] < 1e-6 * m.p.slack_weight
+    with pytest.raises(SettingError, match="output multipliers need hard output bounds"):
+        mpc(0.025, lyapunov, soft=True, solver="ipm").output_multipliers(x)
 
 
 def test_the_soft_slack_falls_to_the_least_relaxation_as_gamma_grows_without_bound():
