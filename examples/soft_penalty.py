@@ -15,7 +15,11 @@ optimum. Printed:
   bound (``RobustMPC.output_multipliers``: the dual at the interior-point method's central
   point, solved cold, a function of the state alone; Clarabel's status at these often
   near-degenerate states moved with 1e-9 in the states, and with it which samples it
-  counted), its median and largest value, against the default ``slack_weight``.
+  counted), its median and largest value (below ``slack_weight`` there: where the soft
+  solve keeps the limit, its optimality conditions say so); then the samples where the soft
+  solve relaxed the limit although the hard problem has a solution (its multiplier above
+  ``slack_weight``: where one solve per sample gives up the limit to save cost), and by how
+  much.
 
 Run: ``python examples/soft_penalty.py examples/paper_stroke.toml``.
 """
@@ -106,6 +110,17 @@ def main(path: str) -> None:
     print(f"closed loop of {online.name}: {kept.sum()} samples with the limit certified "
           f"unrelaxed, {len(got)} solved hard; multiplier median {np.median(got):.3g}, "
           f"largest {got.max():.3g}")
+    slack = tr["controller.output_slack"].to_numpy()
+    relaxed = slack > 0
+    held = [(z, m.max()) for z, m in zip(slack[relaxed], (
+        hard.output_multipliers(np.linalg.solve(Sx, x)) for x in xhat[relaxed]))
+        if m is not None]
+    line = f"  {relaxed.sum()} samples relaxed it; {len(held)} of them have a hard solution"
+    if held:
+        z, m = np.array(held).T
+        line += (f", multiplier {m.min():.3g} to {m.max():.3g}: relaxed by at most "
+                 f"{1e3 * z.max():.1f} mm")
+    print(line)
 
 
 if __name__ == "__main__":
