@@ -84,6 +84,13 @@ def extrapolated(states: Sequence[np.ndarray], lead: int) -> np.ndarray:
     On the tuned paper scenario two samples ahead, the parabola keeps the body-acceleration
     RMS within 1.5% of the online MPC's where the line gives +2.6% (the line one sample
     ahead: +1.8%).
+
+    Parameters
+    ----------
+    states : sequence of ndarray
+        The last states, the last first (the first three are used).
+    lead : int
+        The samples ahead, ``L``.
     """
     if len(states) >= 3:
         a, b, c = (lead + 1) * (lead + 2) / 2, -lead * (lead + 2), lead * (lead + 1) / 2
@@ -135,13 +142,29 @@ class Library:
         return i
 
     def put(self, i: int, entry: tuple, now: float) -> None:
-        """Write ``entry`` (as :meth:`entry` gives it) at index ``i``, used at ``now``."""
+        """Write an entry at an index (the count grows to include it).
+
+        Parameters
+        ----------
+        i : int
+            The index, at most the count.
+        entry : tuple
+            As :meth:`entry` gives it.
+        now : float
+            The time stamp of its use (the sample).
+        """
         self.gamma[i], self.M[i], self.X[i], self.Y[i], self.U[i], self.W[i] = entry
         self.used[i] = now
         self.count = max(self.count, i + 1)
 
     def entry(self, i: int) -> tuple:
-        """Entry ``i``, copied: ``(gamma, M, X, Y, U, W)``."""
+        """An entry, copied: ``(gamma, M, X, Y, U, W)``.
+
+        Parameters
+        ----------
+        i : int
+            Its index.
+        """
         return tuple(np.copy(a[i]) for a in (self.gamma, self.M, self.X, self.Y, self.U,
                                               self.W))
 
