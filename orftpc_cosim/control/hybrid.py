@@ -517,7 +517,7 @@ class HybridMPC:
         clipped = bool(np.any(u != raw))
         self.clipped += clipped
         if self.ahead:
-            self._previous = [x, *self._previous[:2]]
+            self._previous = [x.copy(), *self._previous[:2]]  # not the caller's array
             ahead = extrapolated(self._previous, LEAD)
             if self._worker is None:
                 self._worker = ThreadPoolExecutor(1, thread_name_prefix="hybrid-ahead")

@@ -262,6 +262,25 @@ def test_the_extrapolation_is_exact_on_a_parabola_and_falls_back_to_a_line():
     assert np.array_equal(extrapolated([a], 2), a)
 
 
+def test_ahead_a_caller_that_reuses_its_state_array_gets_the_same_gains():
+    """The states kept for the extrapolation are copies: a caller that writes each state
+    into the same array (an observer's buffer) gets the gains of one that passes new
+    arrays."""
+    runs = []
+    for reuse in (False, True):
+        h = HybridMPC(full_mpc(False), geometric_states(X1, 10, 0.7), size=24, period=3,
+                      ahead=True)
+        h._worker = Inline()
+        buf, gains = np.zeros(4), []
+        for x in linear_states(20):
+            if reuse:
+                buf[:] = x
+            gains.append(h.solve(buf if reuse else x.copy()).F.copy())
+        h.wait()
+        runs.append(gains)
+    assert all(np.array_equal(a, b) for a, b in zip(*runs))
+
+
 def test_ahead_a_copy_waits_for_the_worker_and_goes_on_alike():
     """A copy (pickling, deepcopy) of a hybrid MPC running ahead waits for its worker, keeps
     no thread, and from there gives the same gains as the original."""
