@@ -81,7 +81,7 @@ def least_relaxation(mpc: RobustMPC, xn: np.ndarray) -> float:
 
 
 def main(path: str) -> None:
-    warnings.simplefilter("ignore")  # Clarabel's inaccurate ends are counted, not printed
+    warnings.simplefilter("ignore")  # Clarabel's "inaccurate" warnings (least_relaxation)
     scn = load_scenario(path)
     online = next(v for v in scn.variants if v.controller == "orftpc"
                   and v.settings.mpc == "online" and v.settings.observer == "dynamic-fault")
@@ -103,18 +103,20 @@ def main(path: str) -> None:
         cli(["run", path, "--out", tmp, "--quiet", "--no-figures", "--variant", online.name])
         tr = pd.read_csv(Path(tmp) / "variants" / online.name / "trace.csv")
     xhat = tr[[f"controller.xhat[{i}]" for i in range(1, 5)]].to_numpy()
-    kept = (tr["controller.output_slack"].to_numpy() == 0) & \
-        (tr["controller.mpc_status"].to_numpy() == STATUS_CODES["optimal"])
-    lam = [hard.output_multipliers(np.linalg.solve(Sx, x)) for x in xhat[kept]]
-    got = np.array([v.max() for v in lam if v is not None])
+    slack = tr["controller.output_slack"].to_numpy()
+    kept = (slack == 0) & (tr["controller.mpc_status"].to_numpy() == STATUS_CODES["optimal"])
+    relaxed = slack > 0
+
+    def multipliers(rows: np.ndarray) -> list:
+        """The hard program's largest output multiplier at each of ``rows`` (or ``None``)."""
+        out = (hard.output_multipliers(np.linalg.solve(Sx, x)) for x in xhat[rows])
+        return [None if m is None else float(m.max()) for m in out]
+
+    got = np.array([m for m in multipliers(kept) if m is not None])
     print(f"closed loop of {online.name}: {kept.sum()} samples with the limit certified "
           f"unrelaxed, {len(got)} solved hard; multiplier median {np.median(got):.3g}, "
           f"largest {got.max():.3g}")
-    slack = tr["controller.output_slack"].to_numpy()
-    relaxed = slack > 0
-    held = [(z, m.max()) for z, m in zip(slack[relaxed], (
-        hard.output_multipliers(np.linalg.solve(Sx, x)) for x in xhat[relaxed]))
-        if m is not None]
+    held = [(z, m) for z, m in zip(slack[relaxed], multipliers(relaxed)) if m is not None]
     line = f"  {relaxed.sum()} samples relaxed it; {len(held)} of them have a hard solution"
     if held:
         z, m = np.array(held).T

@@ -292,7 +292,7 @@ class HybridMPC:
         if ahead:
             shadow = copy.copy(self)
             shadow.library = copy.deepcopy(self.library)
-            shadow.triggers, shadow._plans = dict(self.triggers), []
+            shadow._plans = []
             self._shadow, self.ahead = shadow, True
 
     def __getstate__(self) -> dict:
@@ -486,17 +486,13 @@ class HybridMPC:
                 self.triggers[due] += 1
                 if sliced:
                     self._begin(x)
-                elif self.ahead:  # the worker's full MPC free; this gain only, no entry
-                    self.wait()
-                    sol = self.full.solve(x)
-                    new = self._gain(sol) if sol.certified else None
-                    iters, solver_time = iters + sol.iterations, sol.solver_time
-                    if new is not None:
-                        got, status, path, excess = new, sol.status, sol.path, sol.slack
-                    else:
-                        status = sol.status
                 else:
-                    sol, new, _ = self._full(x, self.sample)
+                    if self.ahead:  # the worker's full MPC free; this gain only, no entry
+                        self.wait()
+                        sol = self.full.solve(x)
+                        new = self._gain(sol) if sol.certified else None
+                    else:
+                        sol, new, _ = self._full(x, self.sample)
                     iters, solver_time = iters + sol.iterations, sol.solver_time
                     if new is not None:
                         got, status, path, excess = new, sol.status, sol.path, sol.slack
